@@ -16,7 +16,7 @@ $(VENV)/.app-installed: requirements.txt
 	$(PY) -m pip install -q -r requirements.txt
 	touch $@
 
-$(VENV)/.test-installed: $(VENV)/.app-installed requirements-test.txt
+$(VENV)/.test-installed: $(VENV)/.app-installed requirements-test.txt requirements-fleet.txt
 	$(PY) -m pip install -q -r requirements-test.txt
 	touch $@
 
@@ -27,7 +27,7 @@ node_modules/.installed: package.json package-lock.json
 deps: $(VENV)/.app-installed node_modules/.installed
 
 test-deps: $(VENV)/.test-installed node_modules/.installed
-	scripts/install-system-packages.sh chromium
+	scripts/install-system-packages.sh chromium redis-server
 
 migrate: deps
 	mkdir -p var/static

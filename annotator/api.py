@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import re
 import uuid
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
+from django.core.exceptions import RequestDataTooBig
+from django.db import OperationalError
 from django.http import Http404, HttpRequest
 from django.shortcuts import get_object_or_404
 from django.urls import reverse
@@ -26,6 +29,7 @@ from annotator.segments import (
     segment_delete,
     segment_put,
 )
+from config.busy import busy_response, database_busy
 from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS
 
 api = NinjaAPI(
@@ -72,7 +76,10 @@ class SegmentWrite(Schema):
     level: int | None = Field(default=None, ge=0, le=10)
     flag: Literal["", "habit", "need_cut"] = ""
     emotion: int | None = Field(default=None, ge=0, le=7)
-    keywords: list[int] = Field(default_factory=list, max_length=50)
+    # Word indices; the bound is the database column's (a larger one made SQLite overflow: 500).
+    keywords: list[Annotated[int, Field(ge=0, le=2**31 - 1)]] = Field(
+        default_factory=list, max_length=50
+    )
 
 
 class DeletedOut(Schema):
@@ -196,6 +203,12 @@ def _on_http(request, exc: HttpError):
     return _error(request, exc.status_code, code, str(exc))
 
 
+@api.exception_handler(RequestDataTooBig)
+def _on_too_big(request, exc):
+    # Django would answer its HTML 400 page for a body over DATA_UPLOAD_MAX_MEMORY_SIZE.
+    return _error(request, 413, "too_large", "the request body is too large")
+
+
 @api.exception_handler(Http404)
 def _on_404(request, exc):
     return _error(request, 404, "not_found", str(exc) or "not found")
@@ -222,6 +235,14 @@ def _on_read_only(request, exc):
 @api.exception_handler(LeaseLost)
 def _on_lease_lost(request, exc):
     return _error(request, 409, "lease_lost", str(exc))
+
+
+@api.exception_handler(OperationalError)
+def _on_database_error(request, exc: OperationalError):
+    # ninja would answer a traceback in DEBUG; a busy database is a 503 in every mode.
+    if database_busy(exc):
+        return busy_response(request)
+    raise exc
 
 
 @api.exception_handler(SubmitProblems)
@@ -312,7 +333,16 @@ def _detail(request: HttpRequest, assignment: Assignment) -> dict:
     }
 
 
-_ERRORS = {401: ErrorEnvelope, 403: ErrorEnvelope, 404: ErrorEnvelope, 422: ErrorEnvelope}
+# 503 (code "busy", with Retry-After): the database stayed locked; nothing was written.
+_SLUG = re.compile(r"[-a-zA-Z0-9_]+")  # what SlugField accepts
+
+_ERRORS = {
+    401: ErrorEnvelope,
+    403: ErrorEnvelope,
+    404: ErrorEnvelope,
+    422: ErrorEnvelope,
+    503: ErrorEnvelope,
+}
 
 
 # ---------------------------------------------------------------- endpoints
@@ -436,6 +466,9 @@ def segment_remove(
 @api.post("/projects/{slug}/next", response={200: NextOut, **_ERRORS}, tags=["assignments"])
 def next_take(request: HttpRequest, slug: str):
     """Hand me the next take of a project (resume, qualification, or a take that needs raters)."""
+    if not _SLUG.fullmatch(slug):
+        # No project has such a slug, and PostgreSQL refuses a NUL byte in a query (a 500).
+        raise Http404("no such project")
     project = get_object_or_404(selectors.projects_visible_to(request.user), slug=slug)
     result = assignment_next(project=project, rater=request.user)
     assignment = None

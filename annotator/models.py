@@ -9,6 +9,8 @@ from django.conf import settings
 from django.core.validators import MaxValueValidator, MinValueValidator
 from django.db import models
 
+from core_model.worker_recovery import WorkerExecution
+
 
 def take_upload_path(instance: TakeFile, filename: str) -> str:
     """Return the storage path of one of a take's files: takes/<stem>/<filename>."""
@@ -171,8 +173,9 @@ class ProjectTake(models.Model):
         return self.gold_assignment_id is not None
 
 
-class ImportJob(models.Model):
-    """A browser upload of takes, imported by the task worker with progress."""
+class ImportJob(WorkerExecution):
+    """A browser upload of takes, imported by the task worker with progress; a job whose
+    worker was killed is resumed (services.import_jobs_recover)."""
 
     class Status(models.TextChoices):
         QUEUED = "queued", "Queued"
@@ -189,6 +192,7 @@ class ImportJob(models.Model):
     report = models.JSONField(default=list, blank=True)
     error = models.TextField(blank=True)
     created_at = models.DateTimeField(auto_now_add=True)
+    started_at = models.DateTimeField(null=True, blank=True)
     finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:

@@ -91,6 +91,8 @@ def _validated(data: SegmentData, *, assignment: Assignment) -> SegmentData:
 
 
 def _keyword_words(assignment: Assignment, indices: tuple[int, ...]) -> list[Word]:
+    if not indices:
+        return []  # most autosaves carry no keywords; an empty IN () is still compiled
     words = list(Word.objects.filter(take_id=assignment.take_id, index__in=indices))
     if len(words) != len(indices):
         missing = sorted(set(indices) - {w.index for w in words})

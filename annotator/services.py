@@ -6,8 +6,9 @@ import hashlib
 import logging
 import secrets
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
+from datetime import timedelta
 from pathlib import Path
 
 from django.contrib.auth import get_user_model
@@ -27,10 +28,19 @@ from annotator.take_sources import (
     take_source_hashes,
     takes_discover,
 )
+from core_model.worker_recovery import (
+    STALE_AFTER,
+    execution_claim,
+    execution_running,
+    executions_recover,
+)
 
 logger = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[int, int, "ImportOutcome | None", str], None]
+IMPORT_TASK_PATH = "annotator.tasks.import_job_run"
+# An import job whose worker stopped is resumed at most this many times.
+MAX_IMPORT_RESUMES = 2
 
 
 @dataclass
@@ -196,12 +206,19 @@ def _existing_take_link(
 
 
 def takes_import_dir(
-    *, root: Path, project: AnnotationProject | None, on_progress: ProgressCallback | None = None
+    *,
+    root: Path,
+    project: AnnotationProject | None,
+    on_progress: ProgressCallback | None = None,
+    skip: Collection[str] = (),
 ) -> list[ImportOutcome]:
-    """Return one outcome per take found under root, importing each take atomically."""
+    """Return one outcome per take found under root (but the stems in skip), each imported
+    atomically."""
     sources = takes_discover(Path(root))
     outcomes = []
     for number, source in enumerate(sources, start=1):
+        if source.stem in skip:
+            continue
         if on_progress is not None:
             on_progress(number, len(sources), None, source.stem)
         outcome = take_source_import(source=source, project=project)
@@ -222,39 +239,90 @@ def import_job_create(*, project: AnnotationProject, user, upload_dir: Path) -> 
 
 
 def import_job_execute(*, job_id: int) -> ImportJob:
-    """Return the job after importing its upload, recording progress as it goes."""
-    job = ImportJob.objects.select_related("project").get(pk=job_id)
-    ImportJob.objects.filter(pk=job.pk).update(status=ImportJob.Status.RUNNING)
+    """Return the job after importing its upload, recording progress as it goes.
 
-    def record(number: int, total: int, outcome: ImportOutcome | None, stem: str) -> None:
-        if outcome is None:
-            ImportJob.objects.filter(pk=job.pk).update(total=total, done=number - 1)
-            return
-        job.report.append(
-            {
-                "stem": outcome.stem,
-                "status": outcome.status,
-                "message": outcome.message,
-                "warnings": outcome.warnings,
-            }
-        )
-        ImportJob.objects.filter(pk=job.pk).update(total=total, done=number, report=job.report)
+    A job that is not queued (finished, or taken by another execution) is returned untouched.
+    A resumed job skips the takes its report already holds; a take the stopped worker had
+    imported without reporting it is found already imported (each take is atomic).
+    """
+    claimed = execution_claim(
+        ImportJob.objects.select_related("project"), job_id, changes=_import_resume_noted
+    )
+    if claimed is None:
+        logger.warning("import job %s is not queued; not executing it again", job_id)
+        return ImportJob.objects.get(pk=job_id)
+    job, attempt = claimed
+    report = list(job.report)
+    reported = {row["stem"] for row in report}
+    with execution_running(job, attempt) as current:
 
-    try:
-        takes_import_dir(root=Path(job.upload_dir), project=job.project, on_progress=record)
-    except Exception as error:  # the job records any failure for the page to show
-        logger.exception("import job %s failed", job.pk)
-        ImportJob.objects.filter(pk=job.pk).update(
-            status=ImportJob.Status.FAILED, error=str(error), finished_at=timezone.now()
-        )
-    else:
-        ImportJob.objects.filter(pk=job.pk).update(
-            status=ImportJob.Status.DONE, finished_at=timezone.now()
-        )
-    finally:
-        shutil.rmtree(job.upload_dir, ignore_errors=True)
+        def record(number: int, total: int, outcome: ImportOutcome | None, stem: str) -> None:
+            if outcome is None:
+                current.update(total=total, done=number - 1, heartbeat_at=timezone.now())
+                return
+            report.append(
+                {
+                    "stem": outcome.stem,
+                    "status": outcome.status,
+                    "message": outcome.message,
+                    "warnings": outcome.warnings,
+                }
+            )
+            current.update(total=total, done=number, report=report, heartbeat_at=timezone.now())
+
+        try:
+            takes_import_dir(
+                root=Path(job.upload_dir), project=job.project, on_progress=record, skip=reported
+            )
+        except Exception as error:  # the job records any failure for the page to show
+            logger.exception("import job %s failed", job.pk)
+            finished = current.filter(status=ImportJob.Status.RUNNING).update(
+                status=ImportJob.Status.FAILED, error=str(error), finished_at=timezone.now()
+            )
+        else:
+            finished = current.filter(status=ImportJob.Status.RUNNING).update(
+                status=ImportJob.Status.DONE, finished_at=timezone.now()
+            )
+    if finished:  # a job requeued meanwhile still needs its upload
+        _upload_remove(job)
     job.refresh_from_db()
     return job
+
+
+def _import_resume_noted(job: ImportJob) -> dict:
+    """Return the interruptions with the resumption of the last stop noted."""
+    if not job.interruptions:
+        return {}
+    last = {**job.interruptions[-1], "resumed_at": timezone.now().isoformat()}
+    return {"interruptions": [*job.interruptions[:-1], last]}
+
+
+def _upload_remove(job: ImportJob) -> None:
+    shutil.rmtree(job.upload_dir, ignore_errors=True)
+
+
+def import_jobs_recover(*, stale_after: timedelta = STALE_AFTER) -> list[ImportJob]:
+    """Return the running import jobs whose worker stopped, each queued to resume or failed.
+
+    A worker has stopped when its process is gone from this host or its heartbeat is older
+    than stale_after. The job is resumed (the takes already imported are skipped or found
+    already imported) up to MAX_IMPORT_RESUMES times, then fails with the reason and its
+    upload is removed.
+    """
+    from annotator.tasks import import_job_run
+
+    return executions_recover(
+        rows=ImportJob.objects.all(),
+        task_path=IMPORT_TASK_PATH,
+        id_kwarg="job_id",
+        activity="the import",
+        noun="import job",
+        max_resumes=MAX_IMPORT_RESUMES,
+        requeue=lambda pk: import_job_run.enqueue(job_id=pk),
+        details=lambda job: {"done": job.done, "total": job.total},
+        on_fail=_upload_remove,
+        stale_after=stale_after,
+    )
 
 
 def user_create_with_password(

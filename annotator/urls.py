@@ -24,4 +24,5 @@ urlpatterns = [
     path("takes/<int:take_id>/files/<str:kind>/", views.take_file, name="take_file"),
     path("import/", views.take_upload, name="take_upload"),
     path("import/<int:job_id>/", views.import_job, name="import_job"),
+    path("import/<int:job_id>/recover/", views.import_job_recover, name="import_job_recover"),
 ]

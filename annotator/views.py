@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import shutil
 import tempfile
 import uuid
@@ -39,8 +38,14 @@ from annotator.project_agreement import DEFAULT_FLAG_BELOW, project_agreement_re
 from annotator.ranges import ranged_file_response
 from annotator.ratings import project_ratings
 from annotator.segments import AssignmentReadOnly
-from annotator.services import import_job_create, project_annotators_add, project_get_or_create
-from annotator.uploads import UploadError, upload_extract_zip, upload_store_files
+from annotator.services import (
+    import_job_create,
+    import_jobs_recover,
+    project_annotators_add,
+    project_get_or_create,
+)
+from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
+from core_model.worker_recovery import execution_is_stale
 
 _DOWNLOADABLE = {choice for choice, _ in TakeFile.Kind.choices}
 # The page answers in about a second on a few hundred takes; the command takes --resamples.
@@ -72,33 +77,56 @@ def take_file(request: HttpRequest, take_id: int, kind: str) -> HttpResponse:
     )
 
 
+# Multipart headers, the other fields and the JSON list of paths of a folder of thousands of files.
+UPLOAD_FORM_OVERHEAD = 4 * 2**20
+
+
+def _declared_length(request: HttpRequest) -> int:
+    try:
+        return max(int(request.META.get("CONTENT_LENGTH") or 0), 0)
+    except ValueError:
+        return 0
+
+
 @staff_member_required
 def take_upload(request: HttpRequest) -> HttpResponse:
+    limit_mib = settings.GESTURELAB_MAX_UPLOAD_BYTES // 2**20
+    if request.method == "POST" and _declared_length(request) > (
+        settings.GESTURELAB_MAX_UPLOAD_BYTES + UPLOAD_FORM_OVERHEAD
+    ):
+        # Refused before Django spools the body to temporary files: a 100 GB post fills no disk.
+        size_mib = _declared_length(request) / 2**20
+        django_messages.error(
+            request, f"the upload is {size_mib:.0f} MiB, over the {limit_mib} MiB limit"
+        )
+        context = {"form": TakeUploadForm(), "limit_mib": limit_mib}
+        return render(request, "annotator/take_upload.html", context, status=413)
     form = TakeUploadForm(request.POST or None, request.FILES or None)
     if request.method == "POST" and form.is_valid():
         upload_dir = Path(settings.VAR_DIR) / "uploads" / uuid.uuid4().hex
         upload_dir.mkdir(parents=True)
         try:
-            project, _ = project_get_or_create(
-                slug=form.cleaned_data["project"], kind=form.cleaned_data["kind"]
-            )
             limit = settings.GESTURELAB_MAX_UPLOAD_BYTES
             if form.cleaned_data["archive"]:
                 upload_extract_zip(form.cleaned_data["archive"], upload_dir, max_bytes=limit)
             else:
-                paths = (
-                    json.loads(form.cleaned_data["paths"]) if form.cleaned_data["paths"] else None
-                )
+                paths = upload_paths(form.cleaned_data["paths"])
                 upload_store_files(form.cleaned_data["files"], paths, upload_dir, max_bytes=limit)
+            # After the files pass their checks: a refused upload creates no project either.
+            project, _ = project_get_or_create(
+                slug=form.cleaned_data["project"], kind=form.cleaned_data["kind"]
+            )
         except (UploadError, ValidationError, ValueError) as error:
             shutil.rmtree(upload_dir, ignore_errors=True)
             messages = error.messages if isinstance(error, ValidationError) else [str(error)]
             for message in messages:
                 form.add_error(None, message)
+        except BaseException:
+            shutil.rmtree(upload_dir, ignore_errors=True)  # a failed upload leaves no files
+            raise
         else:
             job = import_job_create(project=project, user=request.user, upload_dir=upload_dir)
             return redirect("annotator:import_job", job_id=job.pk)
-    limit_mib = settings.GESTURELAB_MAX_UPLOAD_BYTES // 2**20
     return render(request, "annotator/take_upload.html", {"form": form, "limit_mib": limit_mib})
 
 
@@ -110,8 +138,31 @@ def import_job(request: HttpRequest, job_id: int) -> HttpResponse:
     return render(
         request,
         "annotator/import_job.html",
-        {"job": job, "finished": finished, "failed": failed, "project": job.project},
+        {
+            "job": job,
+            "finished": finished,
+            "failed": failed,
+            "project": job.project,
+            "stale": execution_is_stale(job),
+        },
     )
+
+
+@staff_member_required
+@require_POST
+def import_job_recover(request: HttpRequest, job_id: int) -> HttpResponse:
+    job = get_object_or_404(ImportJob, pk=job_id)
+    recovered = {found.pk: found for found in import_jobs_recover()}
+    if job.pk in recovered:
+        django_messages.warning(
+            request,
+            f"Import {job.pk}'s worker had stopped; the job is now {recovered[job.pk].status}.",
+        )
+    else:
+        django_messages.info(
+            request, f"Import {job.pk}'s worker is still reporting; nothing was changed."
+        )
+    return redirect("annotator:import_job", job_id=job.pk)
 
 
 @login_required
@@ -247,12 +298,13 @@ def labels_download(request: HttpRequest, slug: str) -> HttpResponse:
             projects=[project], out_dir=scratch / slug, fps=fps, mode=mode, with_media=with_media
         )
         archive = shutil.make_archive(str(scratch / slug), "zip", root_dir=scratch, base_dir=slug)
+        handle = open(archive, "rb")  # noqa: SIM115 - FileResponse closes it after streaming
     except ExportError as error:
-        shutil.rmtree(scratch, ignore_errors=True)
         return HttpResponse(str(error), status=400, content_type="text/plain")
-    handle = open(archive, "rb")  # noqa: SIM115 - FileResponse closes it after streaming
-    # The folder is removed now; the open handle keeps the zip readable until it is sent.
-    shutil.rmtree(scratch, ignore_errors=True)
+    finally:
+        # Whatever happened, the scratch folder goes; an open handle keeps the zip readable
+        # until it is sent.
+        shutil.rmtree(scratch, ignore_errors=True)
     return FileResponse(handle, as_attachment=True, filename=f"{slug}-labels.zip")
 
 

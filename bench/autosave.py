@@ -12,73 +12,21 @@ at p50 13 s with errors on these machines.
 from __future__ import annotations
 
 import argparse
-import http.client
 import json
 import multiprocessing
-import os
-import re
 import statistics
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-import uuid
 from pathlib import Path
-from urllib.parse import urlencode
 
 REPO = Path(__file__).resolve().parent.parent
 PY = sys.executable
 sys.path.insert(0, str(REPO))
+from bench._client import Autosaver, Browser, server_env  # noqa: E402
 from scripts.devserver import free_port, stop_server, wait_until_listening  # noqa: E402
-
-
-class Rater:
-    """One browser-like client: a session cookie, the CSRF token, keep-alive connection."""
-
-    def __init__(self, port: int, username: str, password: str) -> None:
-        self.port = port
-        self.cookies: dict[str, str] = {}
-        self.connection = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
-        self._login(username, password)
-
-    def request(self, method: str, path: str, body: bytes | None = None, headers=None):
-        try:
-            return self._send(method, path, body, headers)
-        except (BrokenPipeError, ConnectionResetError, http.client.RemoteDisconnected):
-            # The server closed an idle keep-alive connection: reconnect and resend once, as a
-            # browser does for idempotent requests (every autosave PUT is idempotent).
-            self.connection.close()
-            self.connection = http.client.HTTPConnection("127.0.0.1", self.port, timeout=30)
-            return self._send(method, path, body, headers)
-
-    def _send(self, method: str, path: str, body: bytes | None, headers):
-        headers = dict(headers or {})
-        headers["Cookie"] = "; ".join(f"{k}={v}" for k, v in self.cookies.items())
-        headers["Host"] = "127.0.0.1"
-        if "csrftoken" in self.cookies:
-            headers["X-CSRFToken"] = self.cookies["csrftoken"]
-            headers["Referer"] = f"http://127.0.0.1:{self.port}/"
-        self.connection.request(method, path, body=body, headers=headers)
-        response = self.connection.getresponse()
-        data = response.read()
-        for header, value in response.getheaders():
-            if header.lower() == "set-cookie":
-                name, _, rest = value.partition("=")
-                self.cookies[name] = rest.split(";", 1)[0]
-        return response.status, data
-
-    def _login(self, username: str, password: str) -> None:
-        status, page = self.request("GET", "/login/")
-        token = re.search(rb'name="csrfmiddlewaretoken" value="([^"]+)"', page).group(1).decode()
-        body = urlencode(
-            {"username": username, "password": password, "csrfmiddlewaretoken": token}
-        ).encode()
-        status, _ = self.request(
-            "POST", "/login/", body, {"Content-Type": "application/x-www-form-urlencoded"}
-        )
-        if status != 302:
-            raise RuntimeError(f"login of {username} failed with {status}")
 
 
 def _setup(env: dict, raters: int) -> list[tuple[str, str, int]]:
@@ -108,50 +56,30 @@ print(json.dumps(out))
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def _rater_loop(rater: Rater, assignment: int, stop: float, latencies: list, errors: list) -> None:
-    segments: dict[str, int] = {}
-    start_time = 0.5
+def _rater_loop(
+    rater: Browser, assignment: int, stop: float, latencies: list, errors: list
+) -> None:
+    autosaver = Autosaver(rater, assignment, take_seconds=60.0)
     while time.monotonic() < stop:
-        # Like the tool: one new segment, and an edit of the previous one, per autosave.
-        batch = []
-        if segments:
-            sid, version = next(reversed(segments.items()))
-            batch.append((sid, version))
-        if start_time < 55:
-            batch.append((str(uuid.uuid4()), 0))
-        for sid, version in batch:
-            begin = start_time if version == 0 else start_time - 0.5
-            body = json.dumps(
-                {
-                    "base_version": version,
-                    "start": round(begin, 3),
-                    "end": round(begin + 0.4, 3),
-                    "level": 1 + version % 9,
-                    "keywords": [],
-                }
-            ).encode()
-            sent = time.perf_counter()
-            try:
-                status, data = rater.request(
-                    "PUT",
-                    f"/api/assignments/{assignment}/segments/{sid}",
-                    body,
-                    {"Content-Type": "application/json"},
-                )
-            except OSError as error:
-                errors.append(str(error))
-                continue
-            latencies.append(time.perf_counter() - sent)
-            if status != 200:
-                errors.append(f"{status} {data[:120]!r}")
-                continue
-            segments[sid] = json.loads(data)["version"]
-        start_time += 0.5
-        time.sleep(max(0.0, 2.0 - (time.perf_counter() - sent)))
+        began = time.perf_counter()
+        try:
+            for status, elapsed, data in autosaver.save():
+                latencies.append(elapsed)
+                if status != 200:
+                    errors.append(f"{status} {data[:120]!r}")
+        except OSError as error:
+            errors.append(str(error))
+        time.sleep(max(0.0, 2.0 - (time.perf_counter() - began)))
+
+
+def _login(port: int, username: str, password: str) -> Browser:
+    browser = Browser(port)
+    browser.login(username, password)
+    return browser
 
 
 def _client_process(port: int, accounts: list, start_at: float, seconds: float) -> tuple:
-    raters = [Rater(port, name, password) for name, password, _ in accounts]
+    raters = [_login(port, name, password) for name, password, _ in accounts]
     latencies: list[float] = []
     errors: list[str] = []
     time.sleep(max(0.0, start_at - time.time()))
@@ -178,16 +106,7 @@ def main() -> None:
     args = parser.parse_args()
 
     var = tempfile.mkdtemp(prefix="gesturelab-bench-")
-    env = {
-        **os.environ,
-        "DJANGO_SETTINGS_MODULE": "config.settings",
-        "GESTURELAB_VAR_DIR": var,
-        "SECRET_KEY": "bench-only",
-        "DJANGO_DEBUG": "0",
-        "GESTURELAB_HTTPS": "0",
-        "PYTHONPATH": str(REPO),
-        "LOG_LEVEL": "WARNING",
-    }
+    env = server_env(var)
     accounts = _setup(env, args.raters)
     port = free_port()
     server = subprocess.Popen(

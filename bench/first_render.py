@@ -234,7 +234,7 @@ def load(browser, context, url: str, *, cache: bool, baseline: bool = False) -> 
         page.wait_for_selector("#tool[data-baseline=done]", state="attached", timeout=60_000)
     else:
         page.wait_for_function(
-            "window.__firstRender && window.__firstRender.pose != null", timeout=60_000
+            "() => window.__firstRender && window.__firstRender.pose != null", timeout=60_000
         )
     marks = page.evaluate("window.__firstRender")
     marks["bytes"] = page.evaluate(

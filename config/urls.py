@@ -1,13 +1,16 @@
-"""URL routes: the annotator app at the root, auth views, the admin."""
+"""URL routes: the annotator app at the root, auth views (throttled), the admin."""
 
 from django.contrib import admin
 from django.contrib.auth import views as auth_views
 from django.urls import include, path
 
 from annotator.api import api
+from config.login import login_throttled
 
 urlpatterns = [
-    path("login/", auth_views.LoginView.as_view(), name="login"),
+    path("login/", login_throttled(auth_views.LoginView.as_view()), name="login"),
+    # The admin's own login form, behind the same limits (staff pages send people there).
+    path("admin/login/", login_throttled(admin.site.login), name="admin_login"),
     path("logout/", auth_views.LogoutView.as_view(), name="logout"),
     path("admin/", admin.site.urls),
     path("api/", api.urls),
@@ -15,3 +18,5 @@ urlpatterns = [
     path("", include("core_model.runs.urls")),
     path("", include("annotator.urls")),
 ]
+
+handler500 = "config.busy.server_error"

@@ -127,9 +127,13 @@ class Rater:
         page = self.page
         self.seek_seconds(max(0, int(start_s) - 1))
         self.keys("Space")
-        page.wait_for_function(f"window.gesturelab.audio.currentTime >= {start_s}", timeout=15_000)
+        page.wait_for_function(
+            f"() => window.gesturelab.audio.currentTime >= {start_s}", timeout=15_000
+        )
         self.keys("a")
-        page.wait_for_function(f"window.gesturelab.audio.currentTime >= {end_s}", timeout=15_000)
+        page.wait_for_function(
+            f"() => window.gesturelab.audio.currentTime >= {end_s}", timeout=15_000
+        )
         self.keys("Shift+A")
         self.keys("Space")
 
@@ -142,7 +146,7 @@ class Rater:
 
     def wait_saved(self, timeout: int = 20_000) -> None:
         self.page.wait_for_function(
-            "document.getElementById('save-state')?.textContent === 'Saved'", timeout=timeout
+            "() => document.getElementById('save-state')?.textContent === 'Saved'", timeout=timeout
         )
 
     def panel_to_top(self) -> None:
@@ -252,7 +256,7 @@ def emotion_session(rater: Rater) -> list[dict]:
     rater.mark_with_keys(11, 3)
     rater.keys("5")  # surprise
     page.get_by_role("button", name="Fill the rest as neutral").click()
-    page.wait_for_function("window.gesturelab.state.size === 5")
+    page.wait_for_function("() => window.gesturelab.state.size === 5")
     rater.wait_saved()
     rater.keys("Escape", "Home", "n")  # deselect, then the first segment after 0:00 (happiness)
     rater.panel_to_top()

@@ -281,19 +281,28 @@ def _chunk(buf, wide, lo, hi, n_channels, out, at, scratch) -> int | None:
     return _fromstring(buf, lo, hi, n_channels, out, at)
 
 
-def parse_block(
-    buf: np.ndarray, lo: int, end: int, n_channels: int, n_frames: int
-) -> np.ndarray | None:
-    """Return the (n_frames, C) frames of buf[lo:end], or None unless exactly that is there.
+# Blocks at least this large are parsed by two processes when two cores are free to us: the
+# decoder is CPU-bound, and a forked child that writes its half into shared memory needs no
+# pickling. A 10-minute BEAT take (166 MB) goes from ~0.9 s to ~0.5 s (docs/BENCHMARKS.md).
+PARALLEL_MIN_BYTES = 32 << 20
 
-    ``buf[lo - 1]`` is the newline that ends the "Frame Time:" line.
-    """
-    if n_channels == 0:
-        return None
-    out = np.empty(n_frames * n_channels)
-    scratch = _Scratch()
-    wide = np.ndarray((buf.size - 16,), dtype="V16", buffer=buf, strides=(1,))
-    at = 0
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _shared_output(size: int) -> np.ndarray:
+    """Return a float64 array in anonymous shared memory (written by a forked child too)."""
+    flags = mmap.MAP_SHARED | mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0)
+    mapped = mmap.mmap(-1, max(size, 1) * 8, flags=flags)
+    return np.frombuffer(mapped, dtype=np.float64, count=size)
+
+
+def _parse_range(buf, wide, lo, end, n_channels, out, at, scratch) -> int | None:
+    """Parse the whole lines of buf[lo:end] into out[at:]; the index after the last value or None."""
     pos = lo
     while pos < end:
         hi = pos + _CHUNK
@@ -305,17 +314,71 @@ def parse_block(
             hi += 4096
         if hi < end - _TAIL:
             count = _chunk(buf, wide, pos, hi, n_channels, out, at, scratch)
-        else:
+        elif end == buf.size:
             hi = end
             tail = _padded_copy(buf, pos, end)
             tail_wide = np.ndarray((tail.size - 16,), dtype="V16", buffer=tail, strides=(1,))
             # Through the first padding newline, so that the chunk ends with one.
             count = _chunk(tail, tail_wide, 64, 64 + end - pos + 1, n_channels, out, at, scratch)
+        else:
+            # The end of a range inside the file: it ends with a newline, and the bytes after
+            # it keep the gathers in bounds.
+            hi = end
+            count = _chunk(buf, wide, pos, end, n_channels, out, at, scratch)
         if count is None:
             return None
         at += count
         pos = hi
-    if at != out.size:
+    return at
+
+
+def _parse_two_halves(buf, wide, lo, end, n_channels, out) -> bool:
+    """Parse buf[lo:end] into out with a forked child doing the second half; True if it all fit.
+
+    The split is at a newline; the child's first value lands after first-half newlines × C
+    values, which holds when the first half has no blank lines, and is checked: the parent's
+    half must end exactly there and the child's exactly at the end of ``out``.
+    """
+    mid = (lo + end) // 2
+    found = np.flatnonzero(buf[mid : min(mid + (1 << 16), end - _TAIL)] == 10)
+    if not found.size:
+        return False
+    mid += int(found[0]) + 1
+    split = int(np.count_nonzero(buf[lo:mid] == 10)) * n_channels
+    if split >= out.size:
+        return False
+    pid = os.fork()
+    if pid == 0:  # the child: decode, report through the exit status, never return
+        status = 1
+        try:
+            if _parse_range(buf, wide, mid, end, n_channels, out, split, _Scratch()) == out.size:
+                status = 0
+        finally:
+            os._exit(status)
+    try:
+        first = _parse_range(buf, wide, lo, mid, n_channels, out[:split], 0, _Scratch())
+    finally:
+        _, status = os.waitpid(pid, 0)
+    return first == split and os.waitstatus_to_exitcode(status) == 0
+
+
+def parse_block(
+    buf: np.ndarray, lo: int, end: int, n_channels: int, n_frames: int
+) -> np.ndarray | None:
+    """Return the (n_frames, C) frames of buf[lo:end], or None unless exactly that is there.
+
+    ``buf[lo - 1]`` is the newline that ends the "Frame Time:" line.
+    """
+    if n_channels == 0:
+        return None
+    size = n_frames * n_channels
+    wide = np.ndarray((buf.size - 16,), dtype="V16", buffer=buf, strides=(1,))
+    if end - lo >= PARALLEL_MIN_BYTES and hasattr(os, "fork") and _usable_cores() >= 2:
+        out = _shared_output(size)
+        if _parse_two_halves(buf, wide, lo, end, n_channels, out):
+            return out.reshape(n_frames, n_channels)
+    out = np.empty(size)
+    if _parse_range(buf, wide, lo, end, n_channels, out, 0, _Scratch()) != size:
         return None
     return out.reshape(n_frames, n_channels)
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import struct
 import warnings
 from dataclasses import dataclass
 from typing import Literal
@@ -67,8 +66,8 @@ def read_wav(path: str | os.PathLike[str]) -> Audio:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", wavfile.WavFileWarning)
             rate, data = wavfile.read(path, mmap=False)
-    except (ValueError, struct.error, EOFError, OSError) as err:
-        raise FormatError(path, f"not a readable WAV file: {err}") from None
+    except Exception as err:  # scipy raises assorted errors on damaged headers (even NameErrors)
+        raise FormatError(path, f"not a readable WAV file: {err or type(err).__name__}") from None
     for warning in caught:
         if "EOF" in str(warning.message):
             raise FormatError(path, f"truncated WAV file: {warning.message}")

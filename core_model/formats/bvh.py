@@ -39,6 +39,8 @@ _FRAMES = re.compile(r"frames\s*:\s*(\S*)", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"frame\s*time\s*:\s*(\S*)", re.IGNORECASE)
 _NEWLINE = re.compile(rb"\n")
 _COUNT = re.compile(r"[0-9]+")
+# Longer counts are nonsense, and int() refuses strings of over 4300 digits anyway.
+_MAX_COUNT_DIGITS = 18
 
 
 def canonical_channel(name: str) -> str:
@@ -165,7 +167,9 @@ class _Node:
 def _numbers(tokens: list[str]) -> list[float] | None:
     if not all(_NUMBER.fullmatch(t) for t in tokens):
         return None
-    return [float(t) for t in tokens]
+    values = [float(t) for t in tokens]
+    # "1e999" matches the pattern but overflows to inf.
+    return values if all(np.isfinite(values)) else None
 
 
 def _parse_hierarchy(text: str, path: str, last_line: int):
@@ -270,8 +274,8 @@ def _parse_hierarchy(text: str, path: str, last_line: int):
                     reason = "second CHANNELS in one joint" if channels[node.index] else ""
                     raise fail(reason or "CHANNELS without a count", number)
                 count_text = tokens[i + 1]
-                if not _COUNT.fullmatch(count_text):
-                    raise fail(f"bad CHANNELS count {count_text!r}", number)
+                if not _COUNT.fullmatch(count_text) or len(count_text) > _MAX_COUNT_DIGITS:
+                    raise fail(f"bad CHANNELS count {count_text[:40]!r}", number)
                 listed = tokens[i + 2 :]
                 if len(listed) != int(count_text):
                     raise fail(
@@ -328,8 +332,8 @@ def _motion_header(view: memoryview, pos: int, size: int, path: str, line: int):
     found = _FRAMES.fullmatch(text)
     if not found:
         raise FormatError(path, "missing 'Frames:' line after MOTION", line=line)
-    if not _COUNT.fullmatch(found.group(1)):
-        raise FormatError(path, f"bad frame count {found.group(1)!r} in 'Frames:'", line=line)
+    if not _COUNT.fullmatch(found.group(1)) or len(found.group(1)) > _MAX_COUNT_DIGITS:
+        raise FormatError(path, f"bad frame count {found.group(1)[:40]!r} in 'Frames:'", line=line)
     n_frames = int(found.group(1))
     text, pos, line = next_content_line(pos, line)
     found = _FRAME_TIME.fullmatch(text)
@@ -364,7 +368,10 @@ def read_bvh(path: str | os.PathLike[str]) -> BvhMotion:
     _, pos = _next_line(view, found.start(), size)
     n_frames, frame_time, start, first_line = _motion_header(view, pos, size, path, motion_line)
     n_channels = sum(len(c) for c in channels)
-    frames = parse_block(buf, start, size, n_channels, n_frames)
+    # A frame takes at least two bytes per value; a larger count is a truncated (or lying) file,
+    # which the line scan names without allocating room for the declared frames first.
+    fits = n_frames <= (size - start + 1) // max(2 * n_channels, 1)
+    frames = parse_block(buf, start, size, n_channels, n_frames) if fits else None
     if frames is None:
         frames = scan_block(bytes(view[start:size]), path, first_line, n_channels, n_frames)
     return BvhMotion(names, parents, offsets, channels, end_sites, frames, frame_time)

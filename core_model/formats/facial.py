@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,10 @@ def _fail(path: str, reason: str) -> FormatError:
 
 
 def _is_number(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    # math.isfinite(10**400) raises OverflowError: an int that large is out of range too.
+    return math.isfinite(x) if isinstance(x, float) else abs(x) <= sys.float_info.max
 
 
 def read_facial(path: str | os.PathLike[str]) -> FacialFrames:
@@ -70,6 +74,10 @@ def read_facial(path: str | os.PathLike[str]) -> FacialFrames:
         raise FormatError(
             path, f"invalid JSON: {err.msg} (column {err.colno})", line=err.lineno
         ) from None
+    except ValueError as err:  # an integer literal of over 4300 digits
+        raise FormatError(path, f"invalid JSON: {err}") from None
+    except RecursionError:
+        raise FormatError(path, "invalid JSON: nested too deeply") from None
     if not isinstance(doc, dict) or "names" not in doc or "frames" not in doc:
         raise _fail(path, "expected a JSON object with 'names' and 'frames'")
     names, frames = doc["names"], doc["frames"]

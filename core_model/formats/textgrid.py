@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import unicodedata
@@ -67,11 +68,14 @@ class _Tokens:
                 self.path, f"malformed TextGrid: expected {what}, found {value[:40]}", line=line
             )
         self.pos += 1
+        if kind == "number" and not math.isfinite(float(value)):
+            # "1e999" (or 400 nines) is a number token that overflows to inf.
+            raise FormatError(self.path, f"malformed TextGrid: {what} is out of range", line=line)
         return value[1:-1].replace('""', '"') if kind == "string" else value
 
     def count(self, what: str) -> int:
         value = self.take("number", what)
-        if not value.isascii() or not value.isdigit():
+        if not value.isascii() or not value.isdigit() or len(value) > 9:
             raise FormatError(
                 self.path,
                 f"malformed TextGrid: {what} is {value}",
@@ -80,8 +84,15 @@ class _Tokens:
         return int(value)
 
 
-def _check_structure(text: str, path: str) -> None:
-    """FormatError unless ``text`` holds a complete TextGrid (praatio accepts truncated ones)."""
+_Tier = tuple[str, list[tuple[float, float, str]]]  # (class, [(start, end, label)])
+
+
+def _check_structure(text: str, path: str) -> list[_Tier]:
+    """Return the tiers of ``text``; FormatError unless it is a complete TextGrid.
+
+    praatio accepts truncated files, and its line-based short-format parser silently misreads
+    some damaged ones, so the values read here are the reference its result is checked against.
+    """
     tokens = _Tokens(text, path)
     first = tokens.items[0] if tokens.items else ("", "", 1)
     if first[0] != "string" or not first[1].startswith('"ooTextFile'):
@@ -93,8 +104,9 @@ def _check_structure(text: str, path: str) -> None:
         raise FormatError(path, "not a Praat TextGrid (its object class is not 'TextGrid')", line=2)
     tokens.take("number", "xmin")
     tokens.take("number", "xmax")
+    tiers: list[_Tier] = []
     if tokens.take("flag", "the tiers flag") == "<absent>":
-        return
+        return tiers
     for t in range(1, tokens.count("the number of tiers") + 1):
         kind = tokens.take("string", f"the class of tier {t}")
         if kind not in ("IntervalTier", "TextTier"):
@@ -107,16 +119,19 @@ def _check_structure(text: str, path: str) -> None:
         tokens.take("number", f"xmin of tier {name!r}")
         tokens.take("number", f"xmax of tier {name!r}")
         size = tokens.count(f"the size of tier {name!r}")
+        entries = []
         for i in range(1, size + 1):
             where = f"of {'interval' if kind == 'IntervalTier' else 'point'} {i} of tier {name!r}"
-            tokens.take("number", f"the time {where}")
+            start = end = float(tokens.take("number", f"the time {where}"))
             if kind == "IntervalTier":
-                tokens.take("number", f"the end time {where}")
-            tokens.take("string", f"the label {where}")
+                end = float(tokens.take("number", f"the end time {where}"))
+            entries.append((start, end, tokens.take("string", f"the label {where}")))
+        tiers.append((kind, entries))
     if tokens.pos < len(tokens.items):
         raise FormatError(
             path, "malformed TextGrid: data after the last tier", line=tokens.items[tokens.pos][2]
         )
+    return tiers
 
 
 def _pick_tier(tiers: list, path: str):
@@ -145,19 +160,29 @@ def read_textgrid(path: str | os.PathLike[str]) -> list[Word]:
     text = _decode(data, path)
     if not text.strip():
         raise FormatError(path, "empty file")
-    _check_structure(text, path)
+    tiers = _check_structure(text, path)
     try:
         grid = praat_textgrid.openTextgrid(
             path, includeEmptyIntervals=False, reportingMode="silence", duplicateNamesMode="rename"
         )
     except Exception as err:  # praatio raises assorted errors on malformed files
         raise FormatError(path, f"malformed TextGrid: {err or type(err).__name__}") from None
-    tier = _pick_tier([grid.getTier(name) for name in grid.tierNames], path)
+    praat_tiers = [grid.getTier(name) for name in grid.tierNames]
+    tier = _pick_tier(praat_tiers, path)
     words = [
         Word(float(start), float(end), label.strip())
         for start, end, label in tier.entries
         if label.strip()
     ]
+    _, reference = tiers[praat_tiers.index(tier)] if len(tiers) == len(praat_tiers) else ("", [])
+    expected = [Word(a, b, label.strip()) for a, b, label in reference if label.strip()]
+
+    def order(w: Word) -> tuple:
+        return (w.start, w.end, w.text)
+
+    if sorted(words, key=order) != sorted(expected, key=order):
+        # praatio's line-based reader misread a damaged file (e.g. a stray "nan" line).
+        raise FormatError(path, f"malformed TextGrid: tier {tier.name!r} cannot be read reliably")
     words.sort(key=lambda w: (w.start, w.end))
     return words
 

@@ -6,8 +6,13 @@ from django.conf import settings
 from django.db import models
 from django.db.models import Q
 
+from core_model.worker_recovery import WorkerExecution
 
-class ModelRun(models.Model):
+
+class ModelRun(WorkerExecution):
+    """A training run; its liveness fields (heartbeat, worker, attempts, interruptions) let a
+    run whose worker was killed be told from a slow one (services.model_runs_recover)."""
+
     class Status(models.TextChoices):
         QUEUED = "queued", "Queued"
         RUNNING = "running", "Running"

@@ -1,10 +1,14 @@
-"""Writes of model runs: create and enqueue, execute (snapshot, train, evaluate), activate."""
+"""Writes of model runs: create and enqueue, execute (snapshot, train, evaluate), activate, recover."""
 
 from __future__ import annotations
 
+import json
 import logging
+import re
+import shutil
 import time
 import traceback
+from datetime import timedelta
 from pathlib import Path
 
 from django.conf import settings
@@ -14,10 +18,44 @@ from django.utils import timezone
 from annotator.label_export import labels_export
 from annotator.models import AnnotationProject
 from core_model.runs.models import ModelRun
+from core_model.worker_recovery import (
+    STALE_AFTER,
+    execution_claim,
+    execution_running,
+    executions_recover,
+)
 
 logger = logging.getLogger(__name__)
-# Live progress is written at most this often (the training loop reports every step).
+# Live progress is written at most this often (the training loop reports every step); a
+# thread beats besides (core_model.worker_recovery), as snapshot and evaluation report nothing.
 PROGRESS_INTERVAL_S = 1.0
+# A run whose worker stopped is resumed from its last checkpoint at most this many times.
+MAX_RESUMES = 2
+TASK_PATH = "core_model.runs.tasks.model_run_train"
+
+
+def model_run_enqueue(*, run_id: int, config: str) -> None:
+    """Queue the training task on the queue for the run's config (settings.GESTURELAB_RUN_QUEUES).
+
+    A lab routes beat-config runs to workers on GPU hosts (`db_worker --queue-name gpu`).
+    """
+    from core_model.runs.tasks import model_run_train
+
+    queue = settings.GESTURELAB_RUN_QUEUES.get(config, "default")
+    model_run_train.using(queue_name=queue).enqueue(run_id=run_id)
+
+
+def train_device() -> str:
+    """Return the torch device this worker trains on: GESTURELAB_TRAIN_DEVICE, "auto" = CUDA if any."""
+    wanted = settings.GESTURELAB_TRAIN_DEVICE
+    if wanted != "auto":
+        return wanted
+    import torch
+
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+_CHECKPOINT = re.compile(r"epoch_(\d+)\.pt")
 
 
 def model_run_create(
@@ -30,8 +68,6 @@ def model_run_create(
     emotion_project: AnnotationProject | None = None,
 ) -> ModelRun:
     """Return a queued run (fine-tuned from the active run when asked), enqueued on commit."""
-    from core_model.runs.tasks import model_run_train
-
     if project.kind != AnnotationProject.Kind.SEMANTIC:
         raise ValueError("a model run trains on a semantic project's labels")
     if emotion_project is not None and emotion_project.kind != AnnotationProject.Kind.EMOTION:
@@ -52,11 +88,11 @@ def model_run_create(
         )
         run.run_dir = str(Path(settings.VAR_DIR) / "runs" / f"run-{run.pk:05d}")
         run.save(update_fields=["run_dir"])
-        transaction.on_commit(lambda: model_run_train.enqueue(run_id=run.pk))
+        transaction.on_commit(lambda: model_run_enqueue(run_id=run.pk, config=run.config))
     return run
 
 
-def _progress_recorder(run: ModelRun):
+def _progress_recorder(run: ModelRun, attempt: int):
     last = [0.0]
 
     def record(event: dict) -> None:
@@ -70,64 +106,126 @@ def _progress_recorder(run: ModelRun):
         progress["losses"] = {k: float(v) for k, v in (event.get("losses") or {}).items()}
         if event.get("val"):
             progress["val"] = event["val"]
-        progress["updated_at"] = timezone.now().isoformat()
-        ModelRun.objects.filter(pk=run.pk).update(progress=progress)
+        stamp = timezone.now()
+        progress["updated_at"] = stamp.isoformat()
+        ModelRun.objects.filter(pk=run.pk, attempts=attempt).update(
+            progress=progress, heartbeat_at=stamp
+        )
 
     return record
+
+
+def _checkpoint_epoch(run: ModelRun) -> int | None:
+    """Return the epoch of the run's newest checkpoint, or None before the first one."""
+    folder = Path(run.run_dir) / "model" / "checkpoints"
+    found = [
+        int(m.group(1)) for p in folder.glob("epoch_*.pt") if (m := _CHECKPOINT.fullmatch(p.name))
+    ]
+    return max(found) if found else None
+
+
+def _resume_noted(run: ModelRun) -> dict:
+    """Return the interruptions with the checkpoint the next execution resumes from noted."""
+    resumed_from = _checkpoint_epoch(run)
+    interruptions = run.interruptions
+    if interruptions and resumed_from is not None:
+        interruptions = [
+            *interruptions[:-1],
+            {**interruptions[-1], "resumed_from_epoch": resumed_from},
+        ]
+    return {"interruptions": interruptions}
 
 
 def model_run_execute(*, run_id: int) -> ModelRun:
     """Return the run after snapshotting the labels, training and evaluating it on the test split.
 
-    A failure records the error and leaves the project's active run as it was.
+    A failure records the error and leaves the project's active run as it was. A run that
+    is not queued (finished, or taken by another execution) is returned untouched; a resumed
+    run continues from its newest checkpoint.
     """
     from core_model.camn.train import train
     from core_model.runs.evaluation import run_test_metrics
 
-    run = ModelRun.objects.select_related("project", "emotion_project", "init_from").get(pk=run_id)
-    ModelRun.objects.filter(pk=run.pk).update(
-        status=ModelRun.Status.RUNNING, started_at=timezone.now(), error=""
+    claimed = execution_claim(
+        ModelRun.objects.select_related("project", "emotion_project", "init_from"),
+        run_id,
+        changes=_resume_noted,
     )
+    if claimed is None:
+        logger.warning("model run %s is not queued; not executing it again", run_id)
+        return ModelRun.objects.get(pk=run_id)
+    run, attempt = claimed
     run_dir = Path(run.run_dir)
-    try:
-        data_dir = run_dir / "data"
-        if not (data_dir / "manifest.json").is_file():
-            projects = [run.project] + ([run.emotion_project] if run.emotion_project else [])
-            manifest = labels_export(projects=projects, out_dir=data_dir, with_media=True)
-        else:
-            import json
-
-            manifest = json.loads((data_dir / "manifest.json").read_text())
-        ModelRun.objects.filter(pk=run.pk).update(labels_hash=manifest["content_hash"])
-        init = Path(run.init_from.run_dir) / "model" if run.init_from else None
-        summary = train(
-            run.config,
-            data_dir,
-            run_dir / "model",
-            epochs=run.epochs,
-            resume=(run_dir / "model" / "checkpoints").is_dir(),
-            init=init,
-            on_progress=_progress_recorder(run),
-            progress_bar=False,
-            log=lambda message: logger.info("run %s: %s", run.pk, message),
-        )
-        metrics = run_test_metrics(model_dir=run_dir / "model", data_dir=data_dir)
-        metrics["best"] = summary.get("best")
-        ModelRun.objects.filter(pk=run.pk).update(
-            status=ModelRun.Status.DONE, metrics=metrics, finished_at=timezone.now()
-        )
-        if not ModelRun.objects.filter(project=run.project_id, is_active=True).exists():
-            # A project's first finished run becomes its model; later ones wait for staff.
-            model_run_activate(run=ModelRun.objects.get(pk=run.pk))
-    except Exception as error:  # the run page shows the failure; the active run stays
-        logger.exception("model run %s failed", run.pk)
-        ModelRun.objects.filter(pk=run.pk).update(
-            status=ModelRun.Status.FAILED,
-            error=f"{type(error).__name__}: {error}\n\n{traceback.format_exc(limit=8)}",
-            finished_at=timezone.now(),
-        )
+    with execution_running(run, attempt) as current:
+        try:
+            data_dir = run_dir / "data"
+            if not (data_dir / "manifest.json").is_file():
+                # A snapshot a killed worker left half-written is never reused.
+                for partial in run_dir.glob(f".{data_dir.name}.partial-*"):
+                    shutil.rmtree(partial, ignore_errors=True)
+                projects = [run.project] + ([run.emotion_project] if run.emotion_project else [])
+                manifest = labels_export(projects=projects, out_dir=data_dir, with_media=True)
+            else:
+                manifest = json.loads((data_dir / "manifest.json").read_text())
+            current.update(labels_hash=manifest["content_hash"])
+            init = Path(run.init_from.run_dir) / "model" if run.init_from else None
+            summary = train(
+                run.config,
+                data_dir,
+                run_dir / "model",
+                epochs=run.epochs,
+                resume=_checkpoint_epoch(run) is not None,
+                init=init,
+                on_progress=_progress_recorder(run, attempt),
+                progress_bar=False,
+                device=train_device(),
+                log=lambda message: logger.info("run %s: %s", run.pk, message),
+            )
+            metrics = run_test_metrics(model_dir=run_dir / "model", data_dir=data_dir)
+            metrics["best"] = summary.get("best")
+            finished = current.filter(status=ModelRun.Status.RUNNING).update(
+                status=ModelRun.Status.DONE, metrics=metrics, finished_at=timezone.now()
+            )
+            if (
+                finished
+                and not ModelRun.objects.filter(project=run.project_id, is_active=True).exists()
+            ):
+                # A project's first finished run becomes its model; later ones wait for staff.
+                model_run_activate(run=ModelRun.objects.get(pk=run.pk))
+        except Exception as error:  # the run page shows the failure; the active run stays
+            logger.exception("model run %s failed", run.pk)
+            current.update(
+                status=ModelRun.Status.FAILED,
+                error=f"{type(error).__name__}: {error}\n\n{traceback.format_exc(limit=8)}",
+                finished_at=timezone.now(),
+            )
     run.refresh_from_db()
     return run
+
+
+def model_runs_recover(*, stale_after: timedelta = STALE_AFTER) -> list[ModelRun]:
+    """Return the running runs whose worker stopped, each queued to resume or marked failed.
+
+    A worker has stopped when its process is gone from this host or its heartbeat is older
+    than stale_after. The run resumes from its newest checkpoint up to MAX_RESUMES times,
+    then fails with the reason; no project's active run changes.
+    """
+    return executions_recover(
+        rows=ModelRun.objects.all(),
+        task_path=TASK_PATH,
+        id_kwarg="run_id",
+        activity="training",
+        noun="run",
+        max_resumes=MAX_RESUMES,
+        requeue=lambda pk: model_run_enqueue(
+            run_id=pk, config=ModelRun.objects.values_list("config", flat=True).get(pk=pk)
+        ),
+        details=lambda run: {
+            "epoch": run.progress.get("epoch"),
+            "checkpoint_epoch": _checkpoint_epoch(run),
+        },
+        stale_after=stale_after,
+    )
 
 
 def model_run_activate(*, run: ModelRun) -> ModelRun:

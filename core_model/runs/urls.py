@@ -9,4 +9,5 @@ urlpatterns = [
     path("runs/<int:run_id>/", views.run_detail, name="run_detail"),
     path("runs/<int:run_id>/progress.json", views.run_progress, name="run_progress"),
     path("runs/<int:run_id>/activate/", views.run_activate, name="run_activate"),
+    path("runs/<int:run_id>/recover/", views.run_recover, name="run_recover"),
 ]

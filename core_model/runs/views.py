@@ -11,7 +11,8 @@ from django.views.decorators.http import require_POST
 from annotator.models import AnnotationProject
 from core_model.runs.forms import ModelRunForm
 from core_model.runs.models import ModelRun
-from core_model.runs.services import model_run_activate, model_run_create
+from core_model.runs.services import model_run_activate, model_run_create, model_runs_recover
+from core_model.worker_recovery import execution_is_stale
 
 COMPARED = ("fgd", "srgr", "srgr_mean", "pck", "beat_align", "l1_diversity")
 
@@ -53,14 +54,44 @@ def run_detail(request: HttpRequest, run_id: int) -> HttpResponse:
     return render(
         request,
         "runs/run_detail.html",
-        {"run": run, "active": active, "rows": rows, "finished": run.status in ("done", "failed")},
+        {
+            "run": run,
+            "active": active,
+            "rows": rows,
+            "finished": run.status in ("done", "failed"),
+            "stale": execution_is_stale(run),
+        },
     )
 
 
 @staff_member_required
 def run_progress(request: HttpRequest, run_id: int) -> JsonResponse:
     run = get_object_or_404(ModelRun, pk=run_id)
-    return JsonResponse({"status": run.status, "progress": run.progress, "error": run.error})
+    return JsonResponse(
+        {
+            "status": run.status,
+            "progress": run.progress,
+            "error": run.error,
+            "heartbeat_at": run.heartbeat_at.isoformat() if run.heartbeat_at else None,
+            "attempts": run.attempts,
+            "interruptions": run.interruptions,
+        }
+    )
+
+
+@staff_member_required
+@require_POST
+def run_recover(request: HttpRequest, run_id: int) -> HttpResponse:
+    run = get_object_or_404(ModelRun, pk=run_id)
+    recovered = {r.pk: r for r in model_runs_recover()}
+    if run.pk in recovered:
+        messages.warning(
+            request,
+            f"Run {run.pk}'s worker had stopped; the run is now {recovered[run.pk].status}.",
+        )
+    else:
+        messages.info(request, f"Run {run.pk}'s worker is still reporting; nothing was changed.")
+    return redirect("runs:run_detail", run_id=run.pk)
 
 
 @staff_member_required

@@ -3,12 +3,18 @@
 // {"error": {"code", "message", "details"}}. Network failures become ApiError with status 0.
 
 export class ApiError extends Error {
-  constructor({ status = 0, code = "network", message = "", details = {} } = {}) {
+  constructor({ status = 0, code = "network", message = "", details = {}, retryAfterMs = null } = {}) {
     super(message || code);
     this.name = "ApiError";
     this.status = status;
     this.code = code;
     this.details = details ?? {};
+    this.retryAfterMs = retryAfterMs; // from a Retry-After header in seconds (503 busy)
+  }
+
+  /** The server is there but asked us to come back later (a locked database: 503 "busy"). */
+  get isBusy() {
+    return this.status === 503 && this.code === "busy";
   }
 
   get isNetwork() {
@@ -79,7 +85,9 @@ export class Api {
     }
     if (!response.ok) {
       const envelope = data && typeof data === "object" ? data.error : null;
+      const retryAfter = Number.parseInt(response.headers?.get?.("Retry-After") ?? "", 10);
       throw new ApiError({
+        retryAfterMs: Number.isFinite(retryAfter) ? retryAfter * 1000 : null,
         status: response.status,
         code: envelope?.code ?? (response.status >= 500 ? "server_error" : `http_${response.status}`),
         message: envelope?.message ?? `${response.status} ${response.statusText || "error"}`,

@@ -4,7 +4,8 @@
 //  - unsent edits are written to localStorage at once (keyed by assignment), so a reload or a
 //    crash restores them and sends them again (a lost response is safe: the server answers a
 //    repeated write idempotently);
-//  - network errors, 5xx and an expired login are retried with exponential backoff;
+//  - network errors, 5xx and an expired login are retried with exponential backoff (never
+//    sooner than a 503's Retry-After: the server's database was busy and wrote nothing);
 //  - a 409 conflict adopts the server's version in the page AND keeps the local one in
 //    `conflicts` (also stored) until the rater re-applies or discards it;
 //  - a 422 keeps the edit, marked rejected with the server's message, until it is changed.
@@ -260,7 +261,8 @@ export class Autosave extends EventTarget {
 
   _retryLater() {
     const exp = Math.min(this.maxBackoffMs, this.backoffMs * 2 ** (this.failures - 1));
-    const delay = Math.round(exp * (0.8 + 0.4 * this.random()));
+    const asked = Math.min(this.maxBackoffMs, this.lastError?.retryAfterMs ?? 0);
+    const delay = Math.max(asked, Math.round(exp * (0.8 + 0.4 * this.random())));
     this.retryInMs = delay;
     this._retryTimer = this.timers.setTimeout(() => {
       this._retryTimer = null;
@@ -414,6 +416,9 @@ export class Autosave extends EventTarget {
     if (this.conflicts.size) return { state: "conflict", label: "Conflict", count: n };
     if (this.failures > 0 && n > 0) {
       const noun = n === 1 ? "change" : "changes";
+      if (this.lastError?.isBusy) {
+        return { state: "saving", label: `Saving… server busy, ${n} ${noun} waiting`, count: n };
+      }
       const away = this.lastError?.code === "not_authenticated" ? "Logged out" : "Offline";
       return { state: "offline", label: `${away} — ${n} ${noun} waiting`, count: n };
     }

@@ -29,10 +29,16 @@ async function reportPlayed(config, seconds) {
       const response = await fetch(config.played_url, {
         method: "POST",
         credentials: "same-origin",
-        headers: { "X-CSRFToken": config.csrf_token },
+        headers: { "X-CSRFToken": config.csrf_token, Accept: "application/json" },
         body,
       });
       if (response.ok) return { ok: true };
+      // 503: the server's database was busy and recorded nothing; ask again after a while.
+      if (response.status === 503 && attempt < RETRIES) {
+        const asked = Number.parseInt(response.headers.get("Retry-After") ?? "", 10);
+        await sleep(Number.isFinite(asked) ? asked * 1000 : 500 * 2 ** attempt);
+        continue;
+      }
       const answer = await response.json().catch(() => ({}));
       return { ok: false, message: answer.error?.message || `HTTP ${response.status}` };
     } catch (error) {

@@ -36,3 +36,19 @@ def put_segment(assignment, user, *, start, end, version=0, segment_id=None, **f
         base_version=version,
         data=SegmentData(start=start, end=end, **fields),
     )
+
+
+def import_rater_labels(project, demo_dir, raters=("rater_a", "rater_b")) -> None:
+    """Import the demo raters' sem/emo files into the project, as `import_labels` does."""
+    import io
+
+    from django.core.management import call_command
+
+    for rater in raters:
+        call_command(
+            "import_labels",
+            project.slug,
+            str(demo_dir / "raters" / rater),
+            rater=rater,
+            stdout=io.StringIO(),
+        )

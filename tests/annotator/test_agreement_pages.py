@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import io
-
 import pytest
-from django.core.management import call_command
 from django.urls import reverse
 
-from tests.annotator.factories import make_project, make_rater
+from tests.annotator.factories import import_rater_labels, make_project, make_rater
 
 pytestmark = pytest.mark.django_db
 
@@ -16,14 +13,7 @@ pytestmark = pytest.mark.django_db
 @pytest.fixture
 def rated(demo_dir):
     project = make_project(demo_dir, slug="sem", kind="semantic")
-    for rater in ("rater_a", "rater_b", "rater_c"):
-        call_command(
-            "import_labels",
-            "sem",
-            str(demo_dir / "raters" / rater),
-            rater=rater,
-            stdout=io.StringIO(),
-        )
+    import_rater_labels(project, demo_dir, ("rater_a", "rater_b", "rater_c"))
     return project
 
 

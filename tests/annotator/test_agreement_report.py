@@ -12,7 +12,7 @@ from django.core.management import CommandError, call_command
 from annotator import agreement, fusion
 from annotator.models import Qualification
 from annotator.ratings import project_ratings
-from tests.annotator.factories import make_project
+from tests.annotator.factories import import_rater_labels, make_project
 
 pytestmark = pytest.mark.django_db
 
@@ -27,14 +27,7 @@ SEMANTIC_KEYS = {
 
 def _rated(demo_dir, slug, kind, raters=("rater_a", "rater_b", "rater_c")):
     project = make_project(demo_dir, slug=slug, kind=kind)
-    for rater in raters:
-        call_command(
-            "import_labels",
-            slug,
-            str(demo_dir / "raters" / rater),
-            rater=rater,
-            stdout=io.StringIO(),
-        )
+    import_rater_labels(project, demo_dir, raters)
     return project
 
 

@@ -238,3 +238,36 @@ def test_heartbeat_renews_the_lease_and_adds_time_spent(setup):
         content_type="application/json",
     )
     assert too_much.status_code == 422
+
+
+def test_a_body_over_the_size_limit_answers_413_in_the_envelope(setup, settings):
+    # Django answered its HTML 400 page (found while fuzzing the API, tests/annotator/test_fuzz_api.py).
+    _, _, assignment, client = setup
+    settings.DATA_UPLOAD_MAX_MEMORY_SIZE = 1000
+    response = _put(client, assignment, uuid.uuid4(), **_segment(flag="x" * 2000))
+    assert response.status_code == 413
+    assert response.json()["error"]["code"] == "too_large"
+    assert not Segment.objects.filter(assignment=assignment).exists()
+
+
+@pytest.mark.parametrize("index", [2**31, 2**63, -1])
+def test_keyword_indices_outside_the_column_answer_422(setup, index):
+    # 2**63 made SQLite raise OverflowError: a 500 (found by tests/annotator/test_fuzz_api.py).
+    _, _, assignment, client = setup
+    response = _put(client, assignment, uuid.uuid4(), **_segment(keywords=[index]))
+    assert response.status_code == 422
+    assert response.json()["error"]["code"] == "validation"
+    assert not Segment.objects.filter(assignment=assignment).exists()
+
+
+@pytest.mark.parametrize("slug", ["%00", "p%00", "p%20q", "%C3%A9"])
+def test_a_slug_no_project_can_have_answers_404(setup, slug):
+    # A NUL byte made PostgreSQL raise DataError: a 500 (found by tests/annotator/test_fuzz_api.py).
+    _, _, _, client = setup
+    response = client.post(f"/api/projects/{slug}/next")
+    assert response.status_code == 404
+    assert response.json()["error"] == {
+        "code": "not_found",
+        "message": "no such project",
+        "details": {},
+    }

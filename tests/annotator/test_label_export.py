@@ -12,11 +12,12 @@ import pytest
 from django.core.management import CommandError, call_command
 from django.urls import reverse
 
-from annotator.models import AnnotationProject
 from core_model.formats import read_emo, read_sem
-from tests.annotator.factories import make_project, make_rater
+from tests.annotator.factories import import_rater_labels, make_project, make_rater
 
 pytestmark = pytest.mark.django_db
+
+RATERS = ("rater_a", "rater_b", "rater_c")
 
 FPS = 15.0
 
@@ -33,23 +34,12 @@ def _beat_rule(rows, n_frames: int, fps: float, value) -> np.ndarray:
     return out
 
 
-def _import_raters(demo_dir, project: AnnotationProject, raters=("rater_a", "rater_b", "rater_c")):
-    for rater in raters:
-        call_command(
-            "import_labels",
-            project.slug,
-            str(demo_dir / "raters" / rater),
-            rater=rater,
-            stdout=io.StringIO(),
-        )
-
-
 @pytest.fixture
 def rated(demo_dir):
     semantic = make_project(demo_dir, slug="sem", kind="semantic")
     emotion = make_project(demo_dir, slug="emo", kind="emotion")
-    _import_raters(demo_dir, semantic)
-    _import_raters(demo_dir, emotion)
+    import_rater_labels(semantic, demo_dir, RATERS)
+    import_rater_labels(emotion, demo_dir, RATERS)
     return semantic, emotion
 
 
@@ -83,7 +73,7 @@ def test_importing_an_export_as_a_rater_and_exporting_again_gives_the_same_files
     demo_dir, tmp_path
 ):
     first = make_project(demo_dir, slug="one", kind="semantic")
-    _import_raters(demo_dir, first, raters=("rater_a",))
+    import_rater_labels(first, demo_dir, ("rater_a",))
     call_command("export_labels", "one", str(tmp_path / "a"), stdout=io.StringIO())
     second = make_project(demo_dir, slug="two", kind="semantic")
     call_command("import_labels", "two", str(tmp_path / "a"), rater="fused", stdout=io.StringIO())

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 import json
+import stat
+import struct
 import zipfile
 from pathlib import Path
 
@@ -12,7 +14,7 @@ from django.contrib.auth import get_user_model
 from django.core.files.uploadedfile import SimpleUploadedFile
 from django.urls import reverse
 
-from annotator.models import ImportJob, Take
+from annotator.models import AnnotationProject, ImportJob, Take
 from annotator.uploads import UploadError, upload_extract_zip, upload_relative_path
 
 pytestmark = pytest.mark.django_db
@@ -150,3 +152,144 @@ def test_annotators_cannot_open_the_import_page(client):
     client.force_login(user)
     response = client.get(reverse("annotator:take_upload"))
     assert response.status_code == 302 and "login" in response.url
+
+
+# --- hostile uploads: refused with a clear message, nothing written -----------------------
+
+
+def _post_archive(client, data: bytes, project: str = "web"):
+    archive = SimpleUploadedFile("takes.zip", data, "application/zip")
+    return client.post(
+        reverse("annotator:take_upload"),
+        {"project": project, "kind": "semantic", "archive": archive},
+    )
+
+
+def _assert_nothing_written(settings) -> None:
+    uploads = Path(settings.VAR_DIR) / "uploads"
+    assert not ImportJob.objects.exists()
+    assert not AnnotationProject.objects.filter(slug="web").exists()
+    assert not uploads.exists() or not any(uploads.rglob("*")), list(uploads.rglob("*"))
+
+
+def _zip_bomb(uncompressed: int) -> bytes:
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED, compresslevel=9) as bundle:
+        bundle.writestr("upload/1_wayne_0_1_1.bvh", b"0" * uncompressed)
+    return buffer.getvalue()
+
+
+def test_a_single_file_over_the_limit_is_refused_in_a_folder_upload(staff_client, settings):
+    settings.GESTURELAB_MAX_UPLOAD_BYTES = 2**20
+    big = SimpleUploadedFile("1_wayne_0_1_1.bvh", b"0" * (2**20 + 1))
+    response = staff_client.post(
+        reverse("annotator:take_upload"),
+        {"project": "web", "kind": "semantic", "files": [big], "paths": '["t/a.bvh"]'},
+    )
+    assert response.status_code == 200
+    assert b"over the 1 MiB limit" in response.content
+    _assert_nothing_written(settings)
+
+
+def test_a_post_far_over_the_limit_is_refused_before_it_is_read(staff_client, settings):
+    # Content-Length alone decides: Django never spools the body to temporary files.
+    settings.GESTURELAB_MAX_UPLOAD_BYTES = 2**20
+    big = SimpleUploadedFile("takes.zip", b"0" * (6 * 2**20), "application/zip")
+    response = staff_client.post(
+        reverse("annotator:take_upload"), {"project": "web", "kind": "semantic", "archive": big}
+    )
+    assert response.status_code == 413
+    assert b"the upload is 6 MiB, over the 1 MiB limit" in response.content
+    _assert_nothing_written(settings)
+
+
+def test_a_zip_bomb_is_refused_before_anything_is_extracted(staff_client, settings):
+    settings.GESTURELAB_MAX_UPLOAD_BYTES = 2**20
+    bomb = _zip_bomb(32 * 2**20)
+    assert len(bomb) < 2**20 / 8  # small on the wire, 32 MiB unpacked
+    response = _post_archive(staff_client, bomb)
+    assert response.status_code == 200
+    assert b"unpacks to 32 MiB, over the 1 MiB limit" in response.content
+    _assert_nothing_written(settings)
+
+
+def test_a_zip_bomb_that_understates_its_size_is_refused(staff_client, settings):
+    # The headers claim 100 bytes; zipfile stops there with a CRC error instead of writing 8 MiB.
+    settings.GESTURELAB_MAX_UPLOAD_BYTES = 2**20
+    bomb = bytearray(_zip_bomb(8 * 2**20))
+    struct.pack_into("<I", bomb, bomb.find(b"PK\x03\x04") + 22, 100)
+    struct.pack_into("<I", bomb, bomb.find(b"PK\x01\x02") + 24, 100)
+    response = _post_archive(staff_client, bytes(bomb))
+    assert response.status_code == 200 and b"not a valid zip archive" in response.content
+    _assert_nothing_written(settings)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "/etc/passwd",
+        "//server/share/x.bvh",
+        "../escape.bvh",
+        "takes/../../escape.bvh",
+        "takes/..",
+        "C:/x.bvh",
+        "C:x.bvh",
+        "c:\\windows\\x.bvh",
+        "a\\..\\..\\b.bvh",
+        "\\\\server\\share\\x.bvh",
+        "../folder/",
+    ],
+)
+def test_hostile_entry_names_refuse_the_whole_archive(staff_client, settings, name):
+    # A good entry first: the checks run on every entry before any is extracted.
+    data = _zip_with({"upload/1_wayne_0_1_1.bvh": b"HIERARCHY", name: b"x"})
+    response = _post_archive(staff_client, data)
+    assert response.status_code == 200
+    assert b"not allowed" in response.content
+    _assert_nothing_written(settings)
+
+
+def test_symlink_entries_are_refused(staff_client, settings):
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as bundle:
+        bundle.writestr("upload/1_wayne_0_1_1.bvh", b"HIERARCHY")
+        link = zipfile.ZipInfo("upload/1_wayne_0_1_1.wav")
+        link.create_system = 3  # Unix
+        link.external_attr = (stat.S_IFLNK | 0o777) << 16
+        bundle.writestr(link, "/etc/passwd")
+    response = _post_archive(staff_client, buffer.getvalue())
+    assert response.status_code == 200
+    assert b"links are not allowed in archives" in response.content
+    _assert_nothing_written(settings)
+
+
+@pytest.mark.parametrize("problem", ["encrypted", "unknown compression", "corrupt deflate"])
+def test_damaged_archives_are_a_clear_error_not_a_server_error(staff_client, settings, problem):
+    data = bytearray(_zip_with({"upload/a.bvh": b"HIERARCHY " * 100}))
+    local, central = data.find(b"PK\x03\x04"), data.find(b"PK\x01\x02")
+    if problem == "encrypted":
+        for at in (local + 6, central + 8):
+            data[at] |= 0x01  # general purpose flag bit 0
+    elif problem == "unknown compression":
+        for at in (local + 8, central + 10):
+            struct.pack_into("<H", data, at, 99)
+    else:
+        data = bytearray(_zip_bomb(4096))
+        start = data.find(b"PK\x03\x04") + 30 + len("upload/1_wayne_0_1_1.bvh")
+        data[start : start + 8] = b"\xff" * 8
+    response = _post_archive(staff_client, bytes(data))
+    assert response.status_code == 200
+    assert b"not a valid zip archive" in response.content
+    _assert_nothing_written(settings)
+
+
+@pytest.mark.parametrize("paths", ["5", '{"a": 1}', "[1]", '["a", null]', "[" * 10_000, "nope"])
+def test_a_malformed_paths_list_is_a_clear_error(staff_client, settings, paths):
+    upload = SimpleUploadedFile("1_wayne_0_1_1.bvh", b"HIERARCHY")
+    response = staff_client.post(
+        reverse("annotator:take_upload"),
+        {"project": "web", "kind": "semantic", "files": [upload], "paths": paths},
+    )
+    assert response.status_code == 200
+    assert b"list of relative paths" in response.content
+    _assert_nothing_written(settings)

@@ -378,7 +378,7 @@ def test_playback_speed_zoom_and_dragging_an_edge_stops_at_the_neighbour(live_se
 
     # Playing moves the clock; the pose is the frame of the audio time.
     page.keyboard.press("Space")
-    page.wait_for_function("window.gesturelab.audio.currentTime > 0.4", timeout=10_000)
+    page.wait_for_function("() => window.gesturelab.audio.currentTime > 0.4", timeout=10_000)
     page.keyboard.press("Space")
     t = current_time(page)
     expect(page.locator("#tool-frame")).to_have_text(f"frame {round(t * 30)}")
@@ -394,7 +394,7 @@ def test_playback_speed_zoom_and_dragging_an_edge_stops_at_the_neighbour(live_se
     assert abs(page.evaluate(visible) - 8) < 0.01
     page.locator(".tl-words").hover()
     page.mouse.wheel(0, -400)
-    page.wait_for_function(f"{visible} < 4")
+    page.wait_for_function(f"() => {visible} < 4")
     page.keyboard.press("Shift+W")
     assert abs(page.evaluate(visible) - 8) < 0.01
 
@@ -403,9 +403,9 @@ def test_playback_speed_zoom_and_dragging_an_edge_stops_at_the_neighbour(live_se
     page.keyboard.press("Shift+ArrowLeft")
     page.keyboard.press("Shift+ArrowLeft")
     page.keyboard.press("Space")
-    page.wait_for_function("window.gesturelab.audio.currentTime > 6.2", timeout=15_000)
+    page.wait_for_function("() => window.gesturelab.audio.currentTime > 6.2", timeout=15_000)
     page.keyboard.press("a")
-    page.wait_for_function("window.gesturelab.audio.currentTime > 6.8", timeout=5_000)
+    page.wait_for_function("() => window.gesturelab.audio.currentTime > 6.8", timeout=5_000)
     page.keyboard.press("Shift+A")
     page.keyboard.press("Space")
     expect(segment_rows(page)).to_have_count(1)
@@ -414,7 +414,7 @@ def test_playback_speed_zoom_and_dragging_an_edge_stops_at_the_neighbour(live_se
     # s plays the selected segment and stops at its end.
     page.keyboard.press("s")
     page.wait_for_function(
-        f"window.gesturelab.audio.paused && window.gesturelab.audio.currentTime == {played['end']}",
+        f"() => window.gesturelab.audio.paused && window.gesturelab.audio.currentTime == {played['end']}",
         timeout=10_000,
     )
     page.keyboard.press("Delete")
@@ -603,7 +603,7 @@ def test_a_ten_minute_take_loads_and_plays_smoothly(live_server, page, demo):
     page.evaluate("Object.assign(window.gesturelab.loopStats, {frames: 0, totalMs: 0, maxMs: 0})")
     page.keyboard.press("]")  # 1.1×
     page.keyboard.press("Space")
-    page.wait_for_function("window.gesturelab.audio.currentTime > 3", timeout=15_000)
+    page.wait_for_function("() => window.gesturelab.audio.currentTime > 3", timeout=15_000)
     page.keyboard.press("Space")
     stats = page.evaluate("window.gesturelab.loopStats")
     mean = stats["totalMs"] / stats["frames"]

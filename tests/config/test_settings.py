@@ -83,3 +83,15 @@ def test_production_settings_are_https_only():
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "True True 3600"
+
+
+def test_participant_throttle_limits_come_from_the_environment():
+    limits = "__import__('studies.throttle', fromlist=['_limit'])._limit"
+    expression = f"{limits}('start'), {limits}('participant')"
+    raised = _settings_in_subprocess(
+        {"DJANGO_DEBUG": "1", "GESTURELAB_STUDY_THROTTLE_START": "5000"}, expression
+    )
+    assert raised.returncode == 0, raised.stderr
+    assert raised.stdout.strip() == "5000 240"  # the other scope keeps its default
+    default = _settings_in_subprocess({"DJANGO_DEBUG": "1"}, expression)
+    assert default.stdout.strip() == "30 240"

@@ -137,6 +137,12 @@ def test_full_scale_positive_is_clipped_when_written_as_pcm16(tmp_path):
         (b"", "empty file"),
         (b"hello world, not a wav file at all", "not a readable WAV"),
         (b"RIFF\x24\x00\x00\x00WAVE", "not a readable WAV"),
+        # RIFF size 0: scipy itself fails with UnboundLocalError (found by the fuzz tests).
+        (
+            b"RIFF\x00\x00\x00\x00WAVEfmt \x10\x00\x00\x00\x01\x00\x01\x00\x80>\x00\x00"
+            b"\x00}\x00\x00\x02\x00\x10\x00data\x04\x00\x00\x00\x00\x00\x00\x00",
+            "not a readable WAV",
+        ),
     ],
 )
 def test_bad_files(tmp_path, blob, reason):

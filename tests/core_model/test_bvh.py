@@ -480,6 +480,16 @@ MALFORMED = [
     ("truncated mid-line", SIMPLE[: SIMPLE.index("3.125")], 20, "frame 2 has 2 values"),
     ("truncated in HIERARCHY", SIMPLE[: SIMPLE.index("End Site")], 10, "never closed"),
     ("truncated after MOTION", SIMPLE[: SIMPLE.index("Frames")], 16, "missing 'Frames:'"),
+    # Found by tests/core_model/test_fuzz_readers.py: these raised ValueError or MemoryError.
+    ("infinite OFFSET", edit("OFFSET 0.0 10.5 -1.0", "OFFSET 0.0 1e999 -1.0"), 8, "bad OFFSET"),
+    ("huge CHANNELS count", edit("CHANNELS 3 Z", "CHANNELS " + "9" * 5000 + " Z"), 9, "bad"),
+    ("huge Frames", edit("Frames: 2", "Frames: " + "9" * 5000), 17, "bad frame count"),
+    (
+        "Frames beyond the file",
+        edit("Frames: 2", "Frames: 999999999999999999"),
+        20,
+        "file ends after 2 of the 999999999999999999 frames",
+    ),
 ]
 
 
@@ -563,3 +573,50 @@ def test_plain_decimals_take_the_vectorised_paths(tmp_path, monkeypatch, fmt):
     lines = [" ".join(fmt.format(v) for v in row) for row in frames.tolist()]
     motion = read_bvh(write(tmp_path, header + "\n".join(lines) + "\n"))
     np.testing.assert_array_equal(motion.frames, _python_values(header + "\n".join(lines)))
+
+
+@pytest.fixture
+def two_processes(monkeypatch):
+    """Parse every block with the forked two-process path (normally only blocks of 32 MB+)."""
+    import core_model.formats._motion_block as block
+
+    monkeypatch.setattr(block, "PARALLEL_MIN_BYTES", 0)
+    monkeypatch.setattr(block, "_usable_cores", lambda: 2)
+    calls = []
+    real = block._parse_two_halves
+
+    def spy(*args):
+        calls.append(result := real(*args))
+        return result
+
+    monkeypatch.setattr(block, "_parse_two_halves", spy)
+    return calls
+
+
+def test_two_processes_parse_the_same_frames(tmp_path, two_processes):
+    header, lines, frames = _big_file(tmp_path)
+    motion = read_bvh(write(tmp_path, header + "\n".join(lines) + "\n"))
+    assert two_processes == [True]
+    np.testing.assert_array_equal(motion.frames, frames)
+    motion.frames[0, 0] = 1.5  # the shared-memory result is an ordinary writable array
+
+
+@pytest.mark.parametrize("where", ["first half", "second half"])
+def test_two_processes_fall_back_on_blank_lines_anywhere(tmp_path, two_processes, where):
+    header, lines, frames = _big_file(tmp_path)
+    at = 100 if where == "first half" else 1400
+    spaced = lines[:at] + ["", "   "] + lines[at:]
+    motion = read_bvh(write(tmp_path, header + "\n".join(spaced) + "\n"))
+    np.testing.assert_array_equal(motion.frames, frames)
+    assert two_processes  # tried in two processes first
+
+
+def test_two_processes_name_the_bad_line_in_the_childs_half(tmp_path, two_processes):
+    header, lines, _ = _big_file(tmp_path)
+    first = header.count("\n") + 1
+    bad = list(lines)
+    bad[1400] = bad[1400].replace(" ", " 1e", 1)
+    with pytest.raises(FormatError) as err:
+        read_bvh(write(tmp_path, header + "\n".join(bad) + "\n"))
+    assert two_processes == [False]
+    assert err.value.line == first + 1400

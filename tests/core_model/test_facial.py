@@ -118,6 +118,21 @@ def test_bad_structure(tmp_path, doc, reason):
     assert reason in err.value.reason
 
 
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        # Each raised something other than FormatError (found by the fuzz tests).
+        ('{"names": ["a"], "frames": [{"weights": [1' + "0" * 5000 + '], "time": 0}]}', "JSON"),
+        ('{"names": ["a"], "frames": [{"weights": [1' + "0" * 400 + '], "time": 0}]}', "finite"),
+        ('{"names": ["a"], "frames": [{"weights": [0], "time": 1' + "0" * 400 + "}]}", "finite"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ],
+)
+def test_out_of_range_json_is_a_format_error(tmp_path, text, reason):
+    with pytest.raises(FormatError, match=reason):
+        read_facial(write(tmp_path, text))
+
+
 def test_nan_weights_are_rejected(tmp_path):
     with pytest.raises(FormatError, match="finite"):
         read_facial(write(tmp_path, '{"names": ["a"], "frames": [{"weights": [NaN], "time": 0}]}'))

@@ -156,6 +156,40 @@ def test_malformed_value_names_its_line(tmp_path):
     assert err.value.line == 22 and "expected the end time of interval 2" in err.value.reason
 
 
+@pytest.mark.parametrize("value", ["1e999", "9" * 400])
+def test_an_infinite_time_is_a_format_error(tmp_path, value):
+    # Found by the fuzz tests: praatio read these as inf and the word came back with end = inf.
+    text = long_textgrid([("IntervalTier", "words", WORDS)]).replace(
+        "xmax = 3.5", f"xmax = {value}"
+    )
+    with pytest.raises(FormatError) as err:
+        read_textgrid(write(tmp_path, text))
+    line = next(i for i, row in enumerate(text.split("\n"), start=1) if value in row)
+    assert err.value.line == line and "out of range" in err.value.reason
+
+
+@pytest.mark.parametrize("make", [long_textgrid, short_textgrid])
+def test_a_count_of_thousands_of_digits_is_a_format_error(tmp_path, make):
+    # Found by the fuzz tests: int() refuses over 4300 digits with a ValueError.
+    text = make([("IntervalTier", "words", WORDS)])
+    text = text.replace("size = 5", "size = " + "1" * 5000).replace(
+        "\n5\n", "\n" + "1" * 5000 + "\n"
+    )
+    with pytest.raises(FormatError, match="malformed TextGrid") as err:
+        read_textgrid(write(tmp_path, text))
+    line = next(i for i, row in enumerate(text.split("\n"), start=1) if "1" * 5000 in row)
+    assert err.value.line == line
+
+
+def test_a_stray_value_line_in_a_short_textgrid_is_a_format_error(tmp_path):
+    # Found by the fuzz tests: praatio's line-based reader took "nan" as a start time and
+    # returned Word(nan, 0.0, ".25"); the token check skipped the line as a comment.
+    text = short_textgrid([("IntervalTier", "words", [(0, 1.25, "one"), (1.25, 4, "two")])])
+    text = text.replace('"words"\n0\n4\n2\n', '"words"\n0\n4\n2\nnan\n')
+    with pytest.raises(FormatError, match="malformed TextGrid"):
+        read_textgrid(write(tmp_path, text))
+
+
 def test_non_utf8_bytes(tmp_path):
     path = tmp_path / "bad.TextGrid"
     path.write_bytes(

@@ -3,7 +3,7 @@
 import assert from "node:assert/strict";
 import { test } from "node:test";
 
-import { ApiError } from "../../static/annotator/api.js";
+import { Api, ApiError } from "../../static/annotator/api.js";
 import { Autosave, storageKey } from "../../static/annotator/autosave.js";
 import { AnnotationState } from "../../static/annotator/state.js";
 
@@ -64,6 +64,8 @@ class FakeServer {
     this.rows = new Map(); // id → {id, version, deleted, ...fields}
     this.writes = 0;
     this.down = false;
+    this.busy = false; // answer 503 "busy" (the database stayed locked; nothing written)
+    this.attempts = 0;
     this.loseResponses = 0; // apply the write, then fail as if the network dropped the answer
   }
   seed(id, fields) {
@@ -79,6 +81,10 @@ class FakeServer {
     };
   }
   _gate() {
+    this.attempts += 1;
+    if (this.busy) {
+      throw new ApiError({ status: 503, code: "busy", message: "busy", retryAfterMs: 2000 });
+    }
     if (this.down) throw new ApiError({ status: 0, code: "network", message: "offline" });
   }
   _answer(value) {
@@ -309,4 +315,38 @@ test("read_only / lease_lost stop the queue and keep the edits", async () => {
   await timers.advance(2000);
   assert.equal(autosave.status.state, "error");
   assert.ok(storage.getItem(storageKey(1)));
+});
+
+test("503 busy: the status stays Saving…, the retry waits for Retry-After, saved once", async () => {
+  const { state, autosave, server, storage, timers } = setup();
+  server.busy = true;
+  const id = state.create({ start: 1, end: 2 });
+  await timers.advance(1000);
+  assert.equal(server.attempts, 1);
+  assert.equal(autosave.status.state, "saving");
+  assert.equal(autosave.status.label, "Saving… server busy, 1 change waiting");
+  assert.ok(storage.getItem(storageKey(7)).includes(id), "kept while the server is busy");
+  await timers.advance(1500); // the 1 s backoff would have tried again by now
+  assert.equal(server.attempts, 1);
+  await timers.advance(500);
+  assert.equal(server.attempts, 2);
+  server.busy = false;
+  await timers.advance(5000);
+  assert.equal(autosave.status.label, "Saved");
+  assert.equal(server.writes, 1);
+  assert.equal(storage.getItem(storageKey(7)), null);
+});
+
+test("the API client reads a 503's envelope and Retry-After into the error", async () => {
+  const fetchImpl = async () =>
+    new Response(JSON.stringify({ error: { code: "busy", message: "busy", details: {} } }), {
+      status: 503,
+      headers: { "Retry-After": "2", "Content-Type": "application/json" },
+    });
+  const api = new Api({ fetchImpl });
+  const error = await api.putSegment(1, "s1", {}).catch((e) => e);
+  assert.ok(error instanceof ApiError);
+  assert.equal(error.isBusy, true);
+  assert.equal(error.retryable, true);
+  assert.equal(error.retryAfterMs, 2000);
 });

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import pytest
-from django.core.management import call_command
 from django.urls import reverse
 
 from core_model.runs.models import ModelRun
 from core_model.runs.services import model_run_activate, model_run_create
-from tests.annotator.factories import make_project, make_rater
+from tests.annotator.factories import import_rater_labels, make_project, make_rater
 
 pytestmark = pytest.mark.django_db
 
@@ -22,14 +20,7 @@ def labelled(demo_dir):
     semantic = make_project(demo_dir, slug="sem", kind="semantic")
     emotion = make_project(demo_dir, slug="emo", kind="emotion")
     for project in (semantic, emotion):
-        for rater in ("rater_a", "rater_b"):
-            call_command(
-                "import_labels",
-                project.slug,
-                str(demo_dir / "raters" / rater),
-                rater=rater,
-                stdout=io.StringIO(),
-            )
+        import_rater_labels(project, demo_dir)
     return semantic, emotion
 
 
@@ -137,3 +128,29 @@ def test_a_finished_run_generates_a_study_stimulus(
     assert stimulus.kind == "generated" and stimulus.method == f"camn-run-{run.pk}"
     assert stimulus.metrics.get("pck") is not None
     assert (Path(run.run_dir) / "generated" / f"{take.stem}.bvh").is_file()
+
+
+def test_runs_go_to_the_queue_of_their_config_and_train_on_the_configured_device(
+    settings, monkeypatch
+):
+    from core_model.runs import services, tasks
+
+    sent = []
+
+    class FakeTask:
+        def using(self, *, queue_name):
+            return type("Bound", (), {"enqueue": lambda _, **kw: sent.append((queue_name, kw))})()
+
+    monkeypatch.setattr(tasks, "model_run_train", FakeTask())
+    settings.GESTURELAB_RUN_QUEUES = {"tiny": "default", "beat": "gpu"}
+    services.model_run_enqueue(run_id=7, config="beat")
+    services.model_run_enqueue(run_id=8, config="tiny")
+    assert sent == [("gpu", {"run_id": 7}), ("default", {"run_id": 8})]
+
+    settings.GESTURELAB_TRAIN_DEVICE = "cuda:1"
+    assert services.train_device() == "cuda:1"
+    settings.GESTURELAB_TRAIN_DEVICE = "auto"
+    monkeypatch.setattr("torch.cuda.is_available", lambda: False)
+    assert services.train_device() == "cpu"
+    monkeypatch.setattr("torch.cuda.is_available", lambda: True)
+    assert services.train_device() == "cuda"

@@ -8,6 +8,7 @@ from django.core.management.base import BaseCommand, CommandError
 
 from annotator.interchange import eaf_export
 from annotator.models import AnnotationProject
+from core_model.atomic import atomic_files_in
 
 
 class Command(BaseCommand):
@@ -22,10 +23,11 @@ class Command(BaseCommand):
         project = AnnotationProject.objects.filter(slug=slug).first()
         if project is None:
             raise CommandError(f"no project {slug!r}")
-        out_dir.mkdir(parents=True, exist_ok=True)
         takes = list(project.takes.order_by("stem"))
-        for take in takes:
-            (out_dir / f"{take.stem}.eaf").write_text(
-                eaf_export(project=project, take=take, fps=fps), encoding="utf-8"
-            )
+        # All the takes' files appear together, or none of them does.
+        with atomic_files_in(out_dir) as work:
+            for take in takes:
+                (work / f"{take.stem}.eaf").write_text(
+                    eaf_export(project=project, take=take, fps=fps), encoding="utf-8"
+                )
         self.stdout.write(self.style.SUCCESS(f"{len(takes)} .eaf file(s) in {out_dir}"))

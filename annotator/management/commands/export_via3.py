@@ -10,6 +10,7 @@ from django.core.management.base import BaseCommand, CommandError
 from annotator.interchange import via3_export
 from annotator.label_import import LabelImportError
 from annotator.models import AnnotationProject
+from core_model.atomic import atomic_file
 
 
 class Command(BaseCommand):
@@ -28,7 +29,8 @@ class Command(BaseCommand):
             document = via3_export(project=project, username=rater)
         except LabelImportError as error:
             raise CommandError(str(error)) from error
-        out.write_text(json.dumps(document, indent=1))
+        with atomic_file(out) as partial:
+            partial.write_text(json.dumps(document, indent=1))
         self.stdout.write(
             f"{len(document['metadata'])} segment(s) of {len(document['view'])} take(s) → {out}"
         )

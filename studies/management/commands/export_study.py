@@ -6,6 +6,7 @@ from pathlib import Path
 
 from django.core.management.base import BaseCommand, CommandError
 
+from core_model.atomic import atomic_file
 from studies.export import study_export_csv
 from studies.models import Study
 
@@ -21,7 +22,9 @@ class Command(BaseCommand):
         study = Study.objects.filter(slug=slug).first()
         if study is None:
             raise CommandError(f"no study {slug!r}")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out, "w", newline="", encoding="utf-8") as handle:
+        with (
+            atomic_file(out) as partial,
+            open(partial, "w", newline="", encoding="utf-8") as handle,
+        ):
             rows = study_export_csv(study, handle)
         self.stdout.write(f"{rows} rating(s) written to {out}")

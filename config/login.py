@@ -1,0 +1,57 @@
+"""Login views that stop password guessing: failed attempts per username and per address."""
+
+from __future__ import annotations
+
+from functools import wraps
+
+from django.conf import settings
+from django.http import HttpRequest, HttpResponse
+from django.shortcuts import render
+
+from config.throttle import client_address, throttle_count, throttle_hit
+
+WINDOW_SECONDS = 15 * 60
+# Failed attempts allowed per window; settings.GESTURELAB_LOGIN_THROTTLE overrides them.
+DEFAULT_LIMITS = {"username": 10, "address": 50}
+
+
+def _keys(request: HttpRequest) -> dict[str, str]:
+    username = request.POST.get("username", "")[:150].strip().lower()
+    return {"username": username, "address": client_address(request)}
+
+
+def _limits() -> dict[str, int]:
+    return {**DEFAULT_LIMITS, **(getattr(settings, "GESTURELAB_LOGIN_THROTTLE", None) or {})}
+
+
+def login_throttled(view):
+    """Return the login view refusing POSTs (429) once a username or address failed too often.
+
+    A failed attempt is a POST the view answers without redirecting (the form shown again);
+    a successful login does not count, so a user who typed the password wrong twice is not
+    locked out for the window.
+    """
+
+    @wraps(view)
+    def wrapper(request: HttpRequest, *args, **kwargs) -> HttpResponse:
+        if request.method != "POST":
+            return view(request, *args, **kwargs)
+        keys, limits = _keys(request), _limits()
+        for kind, key in keys.items():
+            failures = throttle_count(scope=f"login-{kind}", key=key, window_seconds=WINDOW_SECONDS)
+            if failures >= limits[kind]:
+                response = render(
+                    request,
+                    "registration/too_many_attempts.html",
+                    {"minutes": WINDOW_SECONDS // 60},
+                    status=429,
+                )
+                response["Retry-After"] = str(WINDOW_SECONDS)
+                return response
+        response = view(request, *args, **kwargs)
+        if response.status_code == 200:
+            for kind, key in keys.items():
+                throttle_hit(scope=f"login-{kind}", key=key, window_seconds=WINDOW_SECONDS)
+        return response
+
+    return wrapper

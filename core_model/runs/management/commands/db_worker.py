@@ -1,0 +1,20 @@
+"""manage.py db_worker: django-tasks-db's worker, which first recovers the model runs and import
+jobs a killed worker left."""
+
+from __future__ import annotations
+
+from django_tasks_db.management.commands import db_worker
+
+from core_model.runs.management.commands.recover_runs import executions_recover_all
+
+
+class Command(db_worker.Command):
+    help = (
+        "Run a database background worker; model runs and import jobs left running by a worker "
+        "that stopped are first queued to resume (or failed after too many tries)."
+    )
+
+    def handle(self, *args, **options) -> None:
+        for line in executions_recover_all():
+            self.stdout.write(line)
+        super().handle(*args, **options)
