@@ -6,8 +6,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from django.core.cache import caches
 
-from annotator import agreement, fusion
+from annotator import agreement, fusion, selectors
 from annotator.models import AnnotationProject
 from annotator.ratings import TakeRatings, project_ratings
 from core_model.formats import EMOTION_NAMES, SEM_LEVEL_LABELS
@@ -153,6 +154,20 @@ def project_agreement_report(
         levels = agreement.pool([t.levels for t in takes])
         labels, matrix = list(SEM_LEVEL_LABELS), agreement.confusion_matrix(levels)
     report["confusion"] = {"labels": labels, "matrix": np.asarray(matrix).tolist()}
+    return report
+
+
+def project_agreement_report_cached(project: AnnotationProject, *, resamples: int) -> dict:
+    """Return the project's agreement report, computed once per state of its labels.
+
+    The bootstrap takes seconds on a large project; staff reload the page far more often than
+    raters submit, so the report is kept in the cache under the labels' stamp.
+    """
+    key = f"agreement-report:{project.pk}:{resamples}:{selectors.project_labels_stamp(project)}"
+    report = caches["default"].get(key)
+    if report is None:
+        report = project_agreement_report(project, resamples=resamples)
+        caches["default"].set(key, report, timeout=24 * 3600)
     return report
 
 

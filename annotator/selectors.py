@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
-from django.db.models import Count, Q, QuerySet, Sum
+import hashlib
+
+from django.db.models import Count, Max, Q, QuerySet, Sum
 
 from annotator import fusion
-from annotator.models import AnnotationProject, Assignment, Take, TakeFile
+from annotator.models import (
+    AnnotationProject,
+    Assignment,
+    Qualification,
+    Segment,
+    Take,
+    TakeFile,
+)
 
 
 def projects_visible_to(user) -> QuerySet[AnnotationProject]:
@@ -99,3 +108,28 @@ def project_progress(project: AnnotationProject) -> dict:
         "needed": len(rows) * project.raters_per_take,
     }
     return {"raters": raters, "rows": rows, "totals": totals}
+
+
+def project_labels_stamp(project: AnnotationProject) -> str:
+    """Return a digest that changes whenever anything the project's agreement reports read does.
+
+    It covers the assignments (count, statuses, last change, last submission), their segments
+    (count, last change), the raters' qualification states and the project's takes.
+    """
+    work = Assignment.objects.filter(project=project).aggregate(
+        n=Count("pk"),
+        submitted=Count("pk", filter=Q(status=Assignment.Status.SUBMITTED)),
+        changed=Max("updated_at"),
+        last_submit=Max("submitted_at"),
+    )
+    segments = Segment.objects.filter(assignment__project=project).aggregate(
+        n=Count("pk"), changed=Max("updated_at")
+    )
+    qualifications = list(
+        Qualification.objects.filter(project=project)
+        .order_by("rater_id")
+        .values_list("rater_id", "status")
+    )
+    takes = list(project.takes.order_by("pk").values_list("pk", flat=True))
+    state = repr((sorted(work.items()), sorted(segments.items()), qualifications, takes))
+    return hashlib.sha256(state.encode()).hexdigest()[:20]

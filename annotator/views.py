@@ -34,7 +34,7 @@ from annotator.forms import RaterInviteForm, TakeUploadForm
 from annotator.label_export import ExportError, labels_export
 from annotator.models import AnnotationProject, Assignment, ImportJob, TakeFile
 from annotator.onboarding import rater_join, raters_invite
-from annotator.project_agreement import DEFAULT_FLAG_BELOW, project_agreement_report
+from annotator.project_agreement import DEFAULT_FLAG_BELOW, project_agreement_report_cached
 from annotator.ranges import ranged_file_response
 from annotator.ratings import project_ratings
 from annotator.segments import AssignmentReadOnly
@@ -311,7 +311,7 @@ def labels_download(request: HttpRequest, slug: str) -> HttpResponse:
 @staff_member_required
 def project_agreement(request: HttpRequest, slug: str) -> HttpResponse:
     project = get_object_or_404(AnnotationProject, slug=slug)
-    report = project_agreement_report(project, resamples=AGREEMENT_PAGE_RESAMPLES)
+    report = project_agreement_report_cached(project, resamples=AGREEMENT_PAGE_RESAMPLES)
     rows = [
         {
             "key": key,
@@ -356,7 +356,7 @@ def take_agreement(request: HttpRequest, slug: str, stem: str) -> HttpResponse:
         fps=15.0,
         kind=project.kind,
     )
-    report = project_agreement_report(project, resamples=0)
+    report = project_agreement_report_cached(project, resamples=0)
     context = {
         "project": project,
         "take": take,

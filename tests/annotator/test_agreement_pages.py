@@ -55,3 +55,39 @@ def test_a_project_without_annotations_says_so(client, demo_dir):
     client.force_login(make_rater("boss", staff=True))
     response = client.get(reverse("annotator:project_agreement", args=["empty"]))
     assert b"no submitted annotations yet" in response.content
+
+
+def test_the_report_is_computed_once_per_state_of_the_labels(client, rated, monkeypatch):
+    from django.core.cache import cache
+
+    from annotator import project_agreement
+    from annotator.assignment import assignment_reopen
+    from annotator.models import Assignment
+
+    cache.clear()
+    computed = []
+    real = project_agreement.project_agreement_report
+
+    def counting(*args, **kwargs):
+        computed.append(kwargs.get("resamples"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(project_agreement, "project_agreement_report", counting)
+    client.force_login(make_rater("boss", staff=True))
+    url = reverse("annotator:project_agreement", args=["sem"])
+
+    def raters_shown() -> int:
+        return len(client.get(url).context["report"]["per_rater"])
+
+    assert raters_shown() == 3
+    assert raters_shown() == 3
+    assert len(computed) == 1  # the reload came from the cache
+
+    # Reopening one rater's take changes what counts: the next view recomputes.
+    assignment = Assignment.objects.filter(project=rated, rater__username="rater_c").first()
+    assignment_reopen(assignment=assignment)
+    raters_shown()
+    assert len(computed) == 2
+
+    raters_shown()
+    assert len(computed) == 2  # ... once
