@@ -1,8 +1,10 @@
-"""The benchmarks' HTTP client: a browser-like session over one keep-alive connection.
+"""What the server benchmarks share: their site's set-up and a browser-like HTTP client.
 
-Shared by bench/autosave.py and bench/load.py: cookies (session, CSRF), the CSRF header on
-every request, a reconnect-and-resend when the server closed an idle keep-alive connection,
-and the tool's autosave (one new segment and an edit of the previous one per save).
+The site: a benchmark server's environment (production-like settings, a private var/) and a
+fresh site with demo takes (bench/first_render.py, bench/load.py). The client (bench/autosave.py,
+bench/load.py): cookies (session, CSRF), the CSRF header on every request, a
+reconnect-and-resend when the server closed an idle keep-alive connection, and the tool's
+autosave (one new segment and an edit of the previous one per save).
 """
 
 from __future__ import annotations
@@ -11,12 +13,15 @@ import http.client
 import json
 import os
 import re
+import subprocess
+import sys
 import time
 import uuid
 from pathlib import Path
 from urllib.parse import urlencode
 
 REPO = Path(__file__).resolve().parent.parent
+PY = sys.executable
 
 
 def server_env(var_dir: str, **extra: str) -> dict[str, str]:
@@ -32,6 +37,33 @@ def server_env(var_dir: str, **extra: str) -> dict[str, str]:
         "LOG_LEVEL": "WARNING",
         **extra,
     }
+
+
+def manage(env: dict[str, str], *args: str) -> None:
+    """Run a manage.py command of the benchmark's site, quietly; raise if it fails."""
+    subprocess.run(
+        [PY, "manage.py", *args], cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL
+    )
+
+
+def site_prepare(env: dict[str, str], *, takes: int, seconds: float, seed: int) -> Path:
+    """Return the folder of demo takes made for a fresh site (migrated, static files collected)."""
+    data = Path(env["GESTURELAB_VAR_DIR"]) / "data"
+    manage(env, "migrate", "--no-input", "-v", "0")
+    manage(env, "collectstatic", "--no-input", "-v", "0")
+    subprocess.run(
+        [
+            PY,
+            "-c",
+            "import sys; from core_model.demo import make_demo_data; "
+            f"make_demo_data(sys.argv[1], takes={takes}, seconds={seconds}, seed={seed})",
+            str(data),
+        ],
+        cwd=REPO,
+        env=env,
+        check=True,
+    )
+    return data
 
 
 class Browser:

@@ -41,6 +41,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 PY = sys.executable
 sys.path.insert(0, str(REPO))
+from bench._client import manage, server_env, site_prepare  # noqa: E402
 from scripts.devserver import (  # noqa: E402
     CHROMIUM,
     CHROMIUM_ARGS,
@@ -147,28 +148,10 @@ document.getElementById("tool").dataset.baseline = "done";
 
 
 def prepare(env: dict, seconds: float, segments: int) -> dict:
-    var = Path(env["GESTURELAB_VAR_DIR"])
-    data = var / "data"
-    run = lambda *args: subprocess.run(  # noqa: E731
-        [PY, "manage.py", *args], cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL
-    )
     started = time.perf_counter()
-    run("migrate", "--no-input", "-v", "0")
-    run("collectstatic", "--no-input", "-v", "0")
-    subprocess.run(
-        [
-            PY,
-            "-c",
-            "import sys; from core_model.demo import make_demo_data; "
-            f"make_demo_data(sys.argv[1], takes=1, seconds={seconds}, seed=5)",
-            str(data),
-        ],
-        cwd=REPO,
-        env=env,
-        check=True,
-    )
+    data = site_prepare(env, takes=1, seconds=seconds, seed=5)
     made = time.perf_counter()
-    run("import_takes", str(data), "--project", "first-render", "--kind", "semantic")
+    manage(env, "import_takes", str(data), "--project", "first-render", "--kind", "semantic")
     imported = time.perf_counter()
     script = SETUP.format(user=USER, password=PASSWORD, segments=segments)
     out = subprocess.run(
@@ -304,18 +287,11 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     var = Path(tempfile.mkdtemp(prefix="gesturelab-first-render-"))
-    env = {
-        **os.environ,
-        "DJANGO_SETTINGS_MODULE": "config.settings",
-        "GESTURELAB_VAR_DIR": str(var),
-        "MEDIA_ROOT": str(var / "media"),
-        "SECRET_KEY": "bench-only",
-        "DJANGO_DEBUG": "0",
-        "GESTURELAB_HTTPS": "0",
-        "GESTURELAB_TASKS_BACKEND": "django_tasks.backends.immediate.ImmediateBackend",
-        "PYTHONPATH": str(REPO),
-        "LOG_LEVEL": "WARNING",
-    }
+    env = server_env(
+        str(var),
+        MEDIA_ROOT=str(var / "media"),
+        GESTURELAB_TASKS_BACKEND="django_tasks.backends.immediate.ImmediateBackend",
+    )
     env.pop("DATABASE_URL", None)
     server = None
     try:

@@ -44,7 +44,7 @@ from urllib.parse import urlencode, urlsplit
 REPO = Path(__file__).resolve().parent.parent
 PY = sys.executable
 sys.path.insert(0, str(REPO))
-from bench._client import Autosaver, Browser, server_env  # noqa: E402
+from bench._client import Autosaver, Browser, server_env, site_prepare  # noqa: E402
 from scripts.devserver import free_port, stop_server, wait_until_listening  # noqa: E402
 
 TARGET_P95_MS = 100.0
@@ -312,24 +312,7 @@ def _postgres_drop(url: str) -> None:
 
 
 def _setup(env: dict, annotators: int) -> list:
-    data = Path(env["GESTURELAB_VAR_DIR"]) / "data"
-    manage = lambda *args: subprocess.run(  # noqa: E731
-        [PY, "manage.py", *args], cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL
-    )
-    manage("migrate", "--no-input", "-v", "0")
-    manage("collectstatic", "--no-input", "-v", "0")
-    subprocess.run(
-        [
-            PY,
-            "-c",
-            "import sys; from core_model.demo import make_demo_data; "
-            f"make_demo_data(sys.argv[1], takes=4, seconds={TAKE_SECONDS}, seed=3)",
-            str(data),
-        ],
-        cwd=REPO,
-        env=env,
-        check=True,
-    )
+    data = site_prepare(env, takes=4, seconds=TAKE_SECONDS, seed=3)
     out = subprocess.run(
         [PY, "-c", SETUP, str(annotators), str(data), STUDY],
         cwd=REPO,
