@@ -30,6 +30,7 @@ from annotator.segments import (
     segment_put,
 )
 from config.busy import busy_response, database_busy
+from config.envelope import error_body
 from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS
 
 api = NinjaAPI(
@@ -183,8 +184,7 @@ class NextOut(Schema):
 
 
 def _error(request: HttpRequest, status: int, code: str, message: str, details=None):
-    body = {"error": {"code": code, "message": message, "details": details or {}}}
-    return api.create_response(request, body, status=status)
+    return api.create_response(request, error_body(code, message, details), status=status)
 
 
 @api.exception_handler(NinjaValidationError)

@@ -13,9 +13,11 @@ import sys
 from collections.abc import Callable
 
 from django.db import OperationalError
-from django.http import HttpRequest, HttpResponse, JsonResponse
+from django.http import HttpRequest, HttpResponse
 from django.template.loader import render_to_string
 from django.views.defaults import server_error as django_server_error
+
+from config.envelope import error_response
 
 logger = logging.getLogger("gesturelab.busy")
 
@@ -43,14 +45,12 @@ def busy_response(request: HttpRequest) -> HttpResponse:
     """Return the 503 answer to a request the busy database refused (JSON envelope or a page)."""
     logger.warning("database busy: %s %s answered 503", request.method, request.path)
     if _wants_json(request):
-        body = {
-            "error": {
-                "code": "busy",
-                "message": "the server is busy; nothing was saved, try again shortly",
-                "details": {"retry_after": RETRY_AFTER_S},
-            }
-        }
-        response = JsonResponse(body, status=503)
+        response = error_response(
+            "busy",
+            "the server is busy; nothing was saved, try again shortly",
+            503,
+            {"retry_after": RETRY_AFTER_S},
+        )
     else:
         html = render_to_string(
             "busy.html", {"retry_after": RETRY_AFTER_S, "was_post": request.method == "POST"}

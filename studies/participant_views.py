@@ -18,6 +18,7 @@ from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_http_methods, require_POST
 
 from annotator.ranges import ranged_file_response
+from config.envelope import error_response
 from studies import selectors
 from studies.forms import DemographicsForm
 from studies.models import Participant, Study
@@ -50,12 +51,6 @@ _MEDIA = {
     "audio": "audio",
     "video": "video",
 }
-
-
-def _error(code: str, message: str, status: int, details: dict | None = None) -> JsonResponse:
-    return JsonResponse(
-        {"error": {"code": code, "message": message, "details": details or {}}}, status=status
-    )
 
 
 def _too_many(request: HttpRequest) -> HttpResponse:
@@ -280,21 +275,21 @@ def trial(request: HttpRequest, participant: Participant, seq: int) -> HttpRespo
 def trial_played(request: HttpRequest, participant: Participant, seq: int) -> HttpResponse:
     trial = selectors.participant_trial(participant, seq)
     if trial is None:
-        return _error("not_found", "no such clip", 404)
+        return error_response("not_found", "no such clip", 404)
     raw = request.POST.get("play_seconds")
     if raw is None and request.content_type == "application/json":
         try:
             raw = json.loads(request.body or b"{}").get("play_seconds")
         except (ValueError, AttributeError):
-            return _error("invalid", "the body is not a JSON object", 400)
+            return error_response("invalid", "the body is not a JSON object", 400)
     try:
         play_seconds = float(raw)
     except (TypeError, ValueError):
-        return _error("invalid", "play_seconds must be a number", 400)
+        return error_response("invalid", "play_seconds must be a number", 400)
     try:
         trial = trial_play_record(trial=trial, play_seconds=play_seconds)
     except RatingRefused as refused:
-        return _error(refused.code, str(refused), 409, refused.details)
+        return error_response(refused.code, str(refused), 409, refused.details)
     return JsonResponse({"played": True, "play_count": trial.play_count})
 
 
