@@ -9,7 +9,7 @@ from django.conf import settings
 from django.core.validators import MaxValueValidator, MinValueValidator
 from django.db import models
 
-from core_model.worker_recovery import WorkerExecution
+from config.worker_recovery import WorkerExecution
 
 
 def take_upload_path(instance: TakeFile, filename: str) -> str:

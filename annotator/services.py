@@ -28,7 +28,7 @@ from annotator.take_sources import (
     take_source_hashes,
     takes_discover,
 )
-from core_model.worker_recovery import (
+from config.worker_recovery import (
     STALE_AFTER,
     execution_claim,
     execution_running,

@@ -45,7 +45,7 @@ from annotator.services import (
     project_get_or_create,
 )
 from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
-from core_model.worker_recovery import execution_is_stale
+from config.worker_recovery import execution_is_stale
 
 _DOWNLOADABLE = {choice for choice, _ in TakeFile.Kind.choices}
 # The page answers in about a second on a few hundred takes; the command takes --resamples.

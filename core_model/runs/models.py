@@ -6,7 +6,7 @@ from django.conf import settings
 from django.db import models
 from django.db.models import Q
 
-from core_model.worker_recovery import WorkerExecution
+from config.worker_recovery import WorkerExecution
 
 
 class ModelRun(WorkerExecution):

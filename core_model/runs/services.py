@@ -17,17 +17,17 @@ from django.utils import timezone
 
 from annotator.label_export import labels_export
 from annotator.models import AnnotationProject
-from core_model.runs.models import ModelRun
-from core_model.worker_recovery import (
+from config.worker_recovery import (
     STALE_AFTER,
     execution_claim,
     execution_running,
     executions_recover,
 )
+from core_model.runs.models import ModelRun
 
 logger = logging.getLogger(__name__)
 # Live progress is written at most this often (the training loop reports every step); a
-# thread beats besides (core_model.worker_recovery), as snapshot and evaluation report nothing.
+# thread beats besides (config.worker_recovery), as snapshot and evaluation report nothing.
 PROGRESS_INTERVAL_S = 1.0
 # A run whose worker stopped is resumed from its last checkpoint at most this many times.
 MAX_RESUMES = 2

@@ -9,10 +9,10 @@ from django.shortcuts import get_object_or_404, redirect, render
 from django.views.decorators.http import require_POST
 
 from annotator.models import AnnotationProject
+from config.worker_recovery import execution_is_stale
 from core_model.runs.forms import ModelRunForm
 from core_model.runs.models import ModelRun
 from core_model.runs.services import model_run_activate, model_run_create, model_runs_recover
-from core_model.worker_recovery import execution_is_stale
 
 COMPARED = ("fgd", "srgr", "srgr_mean", "pck", "beat_align", "l1_diversity")
 

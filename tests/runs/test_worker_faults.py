@@ -147,7 +147,7 @@ def test_a_run_whose_worker_stopped_after_the_last_epoch_resumes_straight_to_eva
 
 @pytest.mark.django_db(transaction=True)
 def test_the_heartbeat_thread_refreshes_the_run_until_the_execution_ends(project, monkeypatch):
-    from core_model import worker_recovery
+    from config import worker_recovery
 
     monkeypatch.setattr(worker_recovery, "HEARTBEAT_INTERVAL_S", 0.01)
     long_ago = timezone.now() - timedelta(hours=1)

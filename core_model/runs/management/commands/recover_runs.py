@@ -7,7 +7,7 @@ from datetime import timedelta
 
 from django.core.management.base import BaseCommand
 
-from core_model.worker_recovery import STALE_AFTER
+from config.worker_recovery import STALE_AFTER
 
 
 def executions_recover_all(*, stale_after: timedelta = STALE_AFTER) -> list[str]:
