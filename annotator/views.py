@@ -91,11 +91,10 @@ def _declared_length(request: HttpRequest) -> int:
 @staff_member_required
 def take_upload(request: HttpRequest) -> HttpResponse:
     limit_mib = settings.GESTURELAB_MAX_UPLOAD_BYTES // 2**20
-    if request.method == "POST" and _declared_length(request) > (
-        settings.GESTURELAB_MAX_UPLOAD_BYTES + UPLOAD_FORM_OVERHEAD
-    ):
+    declared = _declared_length(request) if request.method == "POST" else 0
+    if declared > settings.GESTURELAB_MAX_UPLOAD_BYTES + UPLOAD_FORM_OVERHEAD:
         # Refused before Django spools the body to temporary files: a 100 GB post fills no disk.
-        size_mib = _declared_length(request) / 2**20
+        size_mib = declared / 2**20
         django_messages.error(
             request, f"the upload is {size_mib:.0f} MiB, over the {limit_mib} MiB limit"
         )
