@@ -53,7 +53,7 @@ def assignment_next(*, project: AnnotationProject, rater) -> NextTake:
     now = timezone.now()
     with transaction.atomic():
         current = (
-            Assignment.objects.select_for_update()
+            Assignment.objects.select_for_update(of=("self",))
             .select_related("project", "take")
             .filter(
                 project=project,
@@ -156,7 +156,7 @@ def assignment_submit(*, assignment: Assignment, user) -> Assignment:
 
     with transaction.atomic():
         assignment = (
-            Assignment.objects.select_for_update()
+            Assignment.objects.select_for_update(of=("self",))
             .select_related("project", "take")
             .get(pk=assignment.pk)
         )
@@ -199,7 +199,9 @@ def assignment_reopen(*, assignment: Assignment) -> Assignment:
     """Return a submitted assignment made editable again for its rater (leased from now)."""
     with transaction.atomic():
         assignment = (
-            Assignment.objects.select_for_update().select_related("project").get(pk=assignment.pk)
+            Assignment.objects.select_for_update(of=("self",))
+            .select_related("project")
+            .get(pk=assignment.pk)
         )
         assignment.submitted_at = None
         assignment.save(update_fields=["submitted_at", "updated_at"])

@@ -9,6 +9,10 @@ from django.utils import timezone
 
 from annotator.models import Assignment
 
+# A lease extended less than this long ago is not written again: a rater autosaves every few
+# seconds, and renewing on each write was one UPDATE in ten of the autosave's statements.
+LEASE_RENEWAL_STEP = timedelta(minutes=1)
+
 
 class LeaseLost(Exception):
     """The lease expired and the take was handed to enough other raters meanwhile."""
@@ -63,10 +67,30 @@ def assignment_lease_check(*, assignment: Assignment) -> None:
         )
 
 
+def lease_renewal_due(*, leased_until: datetime | None, minutes: float, now: datetime) -> bool:
+    """Return True unless a lease of `minutes` was extended within the last LEASE_RENEWAL_STEP."""
+    if leased_until is None:
+        return True
+    return leased_until < now + timedelta(minutes=minutes) - LEASE_RENEWAL_STEP
+
+
 def assignment_lease_renew(*, assignment: Assignment, active_seconds: float = 0.0) -> Assignment:
-    """Return the assignment with its lease extended from now (and time spent added)."""
+    """Return the assignment with its lease extended from now (and time spent added).
+
+    Within a minute of the last extension nothing is written unless time is to be added.
+    """
     assignment_lease_check(assignment=assignment)
     now = timezone.now()
+    if (
+        active_seconds <= 0
+        and assignment.status == Assignment.Status.ACTIVE
+        and not lease_renewal_due(
+            leased_until=assignment.leased_until,
+            minutes=assignment.project.lease_minutes,
+            now=now,
+        )
+    ):
+        return assignment
     assignment.active_seconds += max(0.0, active_seconds)
     assignment.status = Assignment.Status.ACTIVE
     assignment.leased_until = now + timedelta(minutes=assignment.project.lease_minutes)

@@ -6,6 +6,7 @@ import uuid
 from dataclasses import dataclass, field
 
 from django.db import transaction
+from django.db.models import Q
 
 from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
@@ -102,21 +103,25 @@ def _keyword_words(assignment: Assignment, indices: tuple[int, ...]) -> list[Wor
     return words
 
 
-def _check_overlap(assignment: Assignment, segment_id: uuid.UUID, data: SegmentData) -> None:
-    if assignment.project.allow_overlaps:
-        return
-    clash = (
-        Segment.objects.filter(assignment=assignment, deleted=False)
-        .exclude(pk=segment_id)
-        .filter(start__lt=data.end - TOUCH_TOLERANCE_S, end__gt=data.start + TOUCH_TOLERANCE_S)
-        .first()
-    )
-    if clash is not None:
-        raise SegmentProblem(
-            f"overlaps another segment ({clash.start:.3f}–{clash.end:.3f} s)",
-            field="start",
-            overlaps=str(clash.pk),
+def _segment_and_clash(
+    assignment: Assignment, segment_id: uuid.UUID, data: SegmentData
+) -> tuple[Segment | None, Segment | None]:
+    """Return the segment with this id (any rater's) and the first live one `data` would overlap."""
+    # One query for both. No FOR UPDATE: every write of an assignment's segments locks the
+    # assignment row first, so the rows read here cannot change before this write commits.
+    wanted = Q(pk=segment_id)
+    if not assignment.project.allow_overlaps:
+        wanted |= Q(
+            assignment=assignment,
+            deleted=False,
+            start__lt=data.end - TOUCH_TOLERANCE_S,
+            end__gt=data.start + TOUCH_TOLERANCE_S,
         )
+    # Not the default ordering, which joins the assignment, project and take.
+    rows = list(Segment.objects.filter(wanted).order_by("start", "pk"))
+    current = next((row for row in rows if row.pk == segment_id), None)
+    clash = next((row for row in rows if row.pk != segment_id), None)
+    return current, clash
 
 
 def segment_content(segment: Segment) -> SegmentData:
@@ -147,12 +152,13 @@ def segment_put(
     clean = _validated(data, assignment=assignment)
     words = _keyword_words(assignment, clean.keywords)
     with transaction.atomic():
-        assignment = (
-            Assignment.objects.select_for_update().select_related("project").get(pk=assignment.pk)
-        )
+        project = assignment.project
+        assignment = Assignment.objects.select_for_update().get(pk=assignment.pk)
+        # The project as read before the lock: its settings are not the rater's to change.
+        assignment.project = project
         # Again under the lock: the assignment may have been submitted in between.
         _check_writable(assignment, user)
-        current = Segment.objects.select_for_update().filter(pk=segment_id).first()
+        current, clash = _segment_and_clash(assignment, segment_id, clean)
         if current is not None:
             if current.assignment_id != assignment.pk:
                 # A uuid of someone else's segment: answer as if it did not exist here.
@@ -164,7 +170,12 @@ def segment_put(
                 raise SegmentConflict(None if current.deleted else current)
         elif base_version != 0:
             raise SegmentConflict(None)
-        _check_overlap(assignment, segment_id, clean)
+        if clash is not None:
+            raise SegmentProblem(
+                f"overlaps another segment ({clash.start:.3f}–{clash.end:.3f} s)",
+                field="start",
+                overlaps=str(clash.pk),
+            )
         created = current is None
         if created:
             current = Segment(id=segment_id, assignment=assignment, version=1)
@@ -176,8 +187,10 @@ def segment_put(
         # A write based on a tombstone's version brings the segment back (undo of a delete).
         current.deleted = False
         current.save()
-        if words or not created:
+        if words:
             current.keywords.set(words)
+        elif not created:
+            current.keywords.clear()  # one DELETE; set([]) reads the old keywords first
         # The response lists the keywords; this spares reading them back.
         current.keyword_indices = list(clean.keywords)
         assignment_lease_renew(assignment=assignment)
@@ -190,11 +203,16 @@ def segment_delete(
     """Return the deleted segment (a tombstone), or None if it never existed; repeats are no-ops."""
     with transaction.atomic():
         assignment = (
-            Assignment.objects.select_for_update().select_related("project").get(pk=assignment.pk)
+            Assignment.objects.select_for_update(of=("self",))
+            .select_related("project")
+            .get(pk=assignment.pk)
         )
         _check_writable(assignment, user)
         current = (
-            Segment.objects.select_for_update().filter(pk=segment_id, assignment=assignment).first()
+            Segment.objects.select_for_update(of=("self",))
+            .filter(pk=segment_id, assignment=assignment)
+            .order_by("pk")
+            .first()
         )
         if current is None:
             return None

@@ -57,7 +57,11 @@ def assignment_visible_to(user, assignment_id: int) -> Assignment | None:
     assignments = Assignment.objects.select_related("project", "take")
     if not user.is_staff:
         assignments = assignments.filter(rater=user)
-    return assignments.filter(pk=assignment_id).first()
+    # get(), not first(): first() sorts by the default ordering (the joined project and take).
+    try:
+        return assignments.get(pk=assignment_id)
+    except Assignment.DoesNotExist:
+        return None
 
 
 def assignments_of(user) -> QuerySet[Assignment]:

@@ -122,22 +122,33 @@ class Browser:
 
 
 class Autosaver:
-    """The tool's autosave of one assignment: per save a new segment and an edit of the last."""
+    """The tool's autosave of one assignment: the segments a rater changed since the last save.
 
-    def __init__(self, browser: Browser, assignment: int, take_seconds: float = 60.0) -> None:
+    `puts` per save: 2 sends a new segment and an edit of the last one (a rater changing two
+    segments every interval); 1 sends one change, a new segment and an edit of it in turn.
+    """
+
+    def __init__(
+        self, browser: Browser, assignment: int, take_seconds: float = 60.0, puts: int = 2
+    ) -> None:
         self.browser = browser
         self.assignment = assignment
         self.last_start = take_seconds - 5.0
         self.segments: dict[str, int] = {}
         self.start_time = 0.5
+        self.puts = puts
+        self.saves = 0
 
     def save(self):
         """Yield (status, seconds, body) for each PUT of one autosave, as it is answered."""
         batch = []
-        if self.segments:
+        self.saves += 1
+        edit = self.puts == 2 or self.saves % 2 == 0
+        if self.segments and edit:
             sid, version = next(reversed(self.segments.items()))
             batch.append((sid, version))
-        if self.start_time < self.last_start:
+        create = self.puts == 2 or not batch
+        if create and self.start_time < self.last_start:
             batch.append((str(uuid.uuid4()), 0))
         for sid, version in batch:
             begin = self.start_time if version == 0 else self.start_time - 0.5
@@ -161,4 +172,5 @@ class Autosaver:
             if status == 200:
                 self.segments[sid] = json.loads(data)["version"]
             yield status, elapsed, data
-        self.start_time += 0.5
+        if create:
+            self.start_time += 0.5

@@ -7,8 +7,9 @@ gunicorn as deployed (DEBUG off, static files collected and served by WhiteNoise
 the clients from several client processes:
 
 - an annotator opens the tool (page, static files, the assignment's data, the take's media),
-  then autosaves every 2 s as the tool does (a new segment and an edit of the previous one)
-  and sends the lease heartbeat every 60 s;
+  then autosaves every 2 s as the tool does: one PUT of the segment changed since the last
+  save (a new segment and an edit of it in turn; --puts 2 sends both every time), and sends
+  the lease heartbeat every 60 s;
 - a participant opens the study link with a Prolific-style id, reads the consent, instructions
   and demographics pages (a short pause on each), and per clip loads the page and its media,
   waits the clip's length (the browser plays it), reports the playback, pauses, and posts the
@@ -19,7 +20,7 @@ Participants and annotators arrive spread over the first seconds. All clients co
 127.0.0.1, so the participant throttle is raised (GESTURELAB_STUDY_THROTTLE_*).
 
     .venv/bin/python bench/load.py --annotators 100 --participants 100 --seconds 60 \\
-        --database both [--workers 2] [--threads 8] [--clients 4]
+        --database both [--workers 2] [--threads 8] [--clients 4] [--puts 1]
 """
 
 from __future__ import annotations
@@ -172,7 +173,7 @@ class Client(Browser):
                 self.timed("GET", url)
 
 
-def _annotator(port: int, account: list, begin: float, stop: float, log: list) -> None:
+def _annotator(port: int, account: list, begin: float, stop: float, log: list, puts: int) -> None:
     session, assignment, duration = account
     time.sleep(max(0.0, begin - time.monotonic()))
     client = Client(port, log, {"sessionid": session})
@@ -182,7 +183,7 @@ def _annotator(port: int, account: list, begin: float, stop: float, log: list) -
         for url in json.loads(data)["take"]["media"].values():
             if url:
                 client.timed("GET", url)
-        autosaver = Autosaver(client, assignment, take_seconds=duration)
+        autosaver = Autosaver(client, assignment, take_seconds=duration, puts=puts)
         beat = time.monotonic() + HEARTBEAT_S
         while time.monotonic() < stop:
             began = time.perf_counter()
@@ -263,14 +264,18 @@ def _participant(port: int, index: int, begin: float, stop: float, log: list) ->
             time.sleep(1.0)
 
 
-def _client_process(port: int, annotators: list, participants: list, start_at: float, seconds):
+def _client_process(
+    port: int, annotators: list, participants: list, start_at: float, seconds: float, puts: int
+):
     log: list = []
     time.sleep(max(0.0, start_at - time.time()))
     now = time.monotonic()
     stop = now + seconds
     ramp = min(10.0, seconds / 3)
     threads = [
-        threading.Thread(target=_annotator, args=(port, account, now + offset * ramp, stop, log))
+        threading.Thread(
+            target=_annotator, args=(port, account, now + offset * ramp, stop, log, puts)
+        )
         for account, offset in annotators
     ] + [
         threading.Thread(target=_participant, args=(port, index, now + offset * ramp, stop, log))
@@ -399,7 +404,7 @@ def run(database: str, args) -> dict:
         start_at = time.time() + 1.0
         load_before = os.getloadavg()
         busy_before, cpu_before = _busy(), _cpu_seconds(server.pid)
-        jobs = [(port, a, p, start_at, args.seconds) for a, p in groups if a or p]
+        jobs = [(port, a, p, start_at, args.seconds, args.puts) for a, p in groups if a or p]
         with multiprocessing.get_context("fork").Pool(len(jobs)) as pool:
             results = pool.starmap(_client_process, jobs)
         busy_after, cpu_after = _busy(), _cpu_seconds(server.pid)
@@ -439,7 +444,7 @@ def report(result: dict, args) -> bool:
     print(
         f"\n{name}: {args.annotators} annotators + {args.participants} participants × "
         f"{seconds:g} s, gunicorn {args.workers} workers × {args.threads} threads, "
-        f"{args.clients} client processes"
+        f"{args.clients} client processes, {args.puts} PUT(s) per autosave"
     )
     header = f"{'endpoint':58s} {'requests':>8s} {'per s':>6s} {'p50':>7s} {'p95':>7s}"
     print(f"  {header} {'p99':>7s} {'errors':>6s} {'409':>4s}")
@@ -473,7 +478,8 @@ def report(result: dict, args) -> bool:
     )
     # Clients wait for each answer, so a slow server also lowers the rate it is asked for.
     puts = sum(1 for e in log if e[0] == SEGMENT_PUT) / seconds
-    print(f"  autosave PUTs {puts:.1f}/s (the annotators schedule up to {args.annotators:d}/s)")
+    scheduled = args.annotators * args.puts / 2
+    print(f"  autosave PUTs {puts:.1f}/s (the annotators schedule up to {scheduled:g}/s)")
     p95 = _quantile(ms, 0.95)
     met = p95 < TARGET_P95_MS and not errors
     verdict = "PASS" if met else "FAIL"
@@ -493,6 +499,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--threads", type=int, default=8)
     parser.add_argument("--clients", type=int, default=4, help="client processes")
+    parser.add_argument(
+        "--puts",
+        type=int,
+        choices=[1, 2],
+        default=1,
+        help="segment PUTs per 2-s autosave: 1 (one change) or 2 (a new segment and an edit)",
+    )
     args = parser.parse_args()
     databases = ["postgres", "sqlite"] if args.database == "both" else [args.database]
     verdicts = {db: report(run(db, args), args) for db in databases}

@@ -27,6 +27,7 @@ from studies.participation import (
     RatingRefused,
     StudyNotOpen,
     participant_consent,
+    participant_current_seq,
     participant_current_trial,
     participant_demographics_submit,
     participant_instructions_done,
@@ -80,11 +81,11 @@ def participant_page(view):
 
 def _resume(participant: Participant) -> HttpResponse:
     if participant.stage == Participant.Stage.TRIALS:
-        trial = participant_current_trial(participant)
-        if trial is None:
+        seq = participant_current_seq(participant)
+        if seq is None:
             # Only an empty playlist gets here (its study lost every clip).
             return HttpResponse("No clips are available in this study.", status=503)
-        return redirect("studies:trial", token=participant.token, seq=trial.seq)
+        return redirect("studies:trial", token=participant.token, seq=seq)
     return redirect(_STAGE_URLS[participant.stage], token=participant.token)
 
 
@@ -221,7 +222,7 @@ def _trial_context(request: HttpRequest, participant: Participant, trial, errors
     }
     questions = trial_questions(trial)
     progress = selectors.participant_progress(participant)
-    parts = participant.trials.filter(position=trial.position).count()
+    parts = progress["parts"].get(trial.position, 1)
     return {
         "participant": participant,
         "study": participant.study,

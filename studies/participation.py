@@ -17,6 +17,7 @@ from django.db import IntegrityError, transaction
 from django.db.models import Count, Q
 from django.utils import timezone
 
+from annotator.leases import lease_renewal_due
 from studies.models import Participant, Question, Rating, Stimulus, Study, Trial
 from studies.playlists import Candidate, attention_positions, playlist_build
 
@@ -54,8 +55,28 @@ def _lease(participant: Participant, now) -> None:
     participant.last_seen_at = now
 
 
+def _lease_due(participant: Participant, now) -> bool:
+    return lease_renewal_due(
+        leased_until=participant.leased_until, minutes=participant.study.lease_minutes, now=now
+    )
+
+
+def _locked_trial(trial: Trial) -> Trial:
+    # The trial and its participant in one statement, both rows locked (not the study's or the
+    # clip's, which every participant shares).
+    return (
+        Trial.objects.select_for_update(of=("self", "participant"))
+        .select_related("participant__study", "stimulus")
+        .get(pk=trial.pk)
+    )
+
+
 def _locked(participant: Participant) -> Participant:
-    return Participant.objects.select_for_update().select_related("study").get(pk=participant.pk)
+    return (
+        Participant.objects.select_for_update(of=("self",))
+        .select_related("study")
+        .get(pk=participant.pk)
+    )
 
 
 def participant_start(
@@ -239,7 +260,22 @@ def playlist_assign(*, participant: Participant, now=None) -> list[Trial]:
 
 def participant_current_trial(participant: Participant) -> Trial | None:
     """Return the first trial the participant has not rated yet (None when all are rated)."""
-    return participant.trials.filter(rated_at__isnull=True).order_by("seq").first()
+    return (
+        participant.trials.filter(rated_at__isnull=True)
+        .select_related("stimulus")
+        .order_by("seq")
+        .first()
+    )
+
+
+def participant_current_seq(participant: Participant) -> int | None:
+    """Return the number of the participant's current trial (None when all are rated)."""
+    return (
+        participant.trials.filter(rated_at__isnull=True)
+        .order_by("seq")
+        .values_list("seq", flat=True)
+        .first()
+    )
 
 
 def trial_show(*, trial: Trial) -> Trial:
@@ -249,10 +285,11 @@ def trial_show(*, trial: Trial) -> Trial:
         Trial.objects.filter(pk=trial.pk, shown_at__isnull=True).update(shown_at=now)
         trial.refresh_from_db(fields=["shown_at"])
     participant = trial.participant
-    _lease(participant, now)
-    Participant.objects.filter(pk=participant.pk).update(
-        leased_until=participant.leased_until, last_seen_at=now
-    )
+    if _lease_due(participant, now):
+        _lease(participant, now)
+        Participant.objects.filter(pk=participant.pk).update(
+            leased_until=participant.leased_until, last_seen_at=now
+        )
     return trial
 
 
@@ -260,8 +297,8 @@ def trial_play_record(*, trial: Trial, play_seconds: float) -> Trial:
     """Return the trial marked as played through; RatingRefused if the browser played too little."""
     now = timezone.now()
     with transaction.atomic():
-        participant = _locked(trial.participant)
-        trial = Trial.objects.select_for_update().select_related("stimulus").get(pk=trial.pk)
+        trial = _locked_trial(trial)
+        participant = trial.participant
         if participant.stage != Participant.Stage.TRIALS or trial.rated_at is not None:
             raise RatingRefused("this clip is no longer open", code="closed")
         duration = trial.stimulus.duration
@@ -278,8 +315,9 @@ def trial_play_record(*, trial: Trial, play_seconds: float) -> Trial:
             shown = trial.shown_at or now
             trial.play_wall_seconds = (now - shown).total_seconds()
         trial.save(update_fields=["play_count", "played_at", "play_seconds", "play_wall_seconds"])
-        _lease(participant, now)
-        participant.save(update_fields=["leased_until", "last_seen_at"])
+        if _lease_due(participant, now):
+            _lease(participant, now)
+            participant.save(update_fields=["leased_until", "last_seen_at"])
         return trial
 
 
@@ -297,14 +335,14 @@ def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
     """
     now = timezone.now()
     with transaction.atomic():
-        participant = _locked(trial.participant)
-        trial = Trial.objects.select_for_update().select_related("stimulus").get(pk=trial.pk)
+        trial = _locked_trial(trial)
+        participant = trial.participant
         if trial.rated_at is not None:
             return participant
         if participant.stage != Participant.Stage.TRIALS:
             raise RatingRefused("this study is finished for you", code="closed")
-        current = participant_current_trial(participant)
-        if current is None or current.pk != trial.pk:
+        # The current clip is the first unrated one: is there one before this?
+        if participant.trials.filter(rated_at__isnull=True, seq__lt=trial.seq).exists():
             raise RatingRefused("this is not your current clip", code="not_current")
         if trial.played_at is None:
             raise RatingRefused(
@@ -331,6 +369,7 @@ def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
         )
         trial.rated_at = now
         update = ["rated_at"]
+        failures = participant.attention_failures
         if trial.is_attention:
             trial.attention_passed = all(v == trial.expected_value for v in answers.values())
             update.append("attention_passed")
@@ -340,7 +379,11 @@ def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
             if not trial.attention_passed and not clip_failed_before:
                 participant.attention_failures += 1
         trial.save(update_fields=update)
-        _lease(participant, now)
+        # Only what changed is written: most ratings change nothing on the participant row.
+        changed = ["attention_failures"] if participant.attention_failures != failures else []
+        if _lease_due(participant, now):
+            _lease(participant, now)
+            changed += ["leased_until", "last_seen_at"]
         study = participant.study
         if participant.attention_failures >= study.max_attention_failures:
             participant.status = Participant.Status.EXCLUDED
@@ -350,9 +393,12 @@ def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
                 f"failed {participant.attention_failures} attention checks "
                 f"(excluded at {study.max_attention_failures})"
             )
-        elif participant_current_trial(participant) is None:
+            changed += ["status", "stage", "finished_at", "exclusion_reason"]
+        elif not participant.trials.filter(rated_at__isnull=True).exists():
             participant.status = Participant.Status.COMPLETED
             participant.stage = Participant.Stage.DONE
             participant.finished_at = now
-        participant.save()
+            changed += ["status", "stage", "finished_at"]
+        if changed:
+            participant.save(update_fields=changed)
         return participant

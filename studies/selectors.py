@@ -78,21 +78,34 @@ def study_methods(study: Study) -> list[dict]:
 
 def participant_by_token(token: str) -> Participant | None:
     """Return the participant this token addresses (None for an unknown token)."""
-    return Participant.objects.select_related("study").filter(token=token).first()
+    # get(), not first(): first() sorts by the default ordering, which joins the study again.
+    try:
+        return Participant.objects.select_related("study").get(token=token)
+    except Participant.DoesNotExist:
+        return None
 
 
 def participant_trial(participant: Participant, seq: int) -> Trial | None:
     """Return one of the participant's own trials by its number, or None."""
-    return participant.trials.select_related("stimulus").filter(seq=seq).first()
+    try:
+        return participant.trials.select_related("stimulus").get(seq=seq)
+    except Trial.DoesNotExist:
+        return None
 
 
-def participant_progress(participant: Participant) -> dict[str, int]:
-    """Return {clips, rated_clips}: the playlist's clip count and how many are fully rated."""
-    rows = participant.trials.values("position").annotate(
-        open=Count("pk", filter=Q(rated_at__isnull=True))
+def participant_progress(participant: Participant) -> dict:
+    """Return {clips, rated_clips, parts}: the playlist's clip count, how many are fully rated,
+    and the number of parts (trials) of each clip position."""
+    rows = (
+        participant.trials.order_by()  # the default ordering would join the participant and study
+        .values("position")
+        .annotate(open=Count("pk", filter=Q(rated_at__isnull=True)), parts=Count("pk"))
     )
-    clips = len(rows)
-    return {"clips": clips, "rated_clips": sum(1 for r in rows if r["open"] == 0)}
+    return {
+        "clips": len(rows),
+        "rated_clips": sum(1 for r in rows if r["open"] == 0),
+        "parts": {r["position"]: r["parts"] for r in rows},
+    }
 
 
 def participant_code(participant: Participant) -> str | None:

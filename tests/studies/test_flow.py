@@ -91,7 +91,9 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     url = reverse("studies:trial", args=[participant.token, trial.seq])
     page = client.get(url)
     assert page.status_code == 200 and b'class="ratings" disabled' in page.content
-    assert page.context["progress"] == {"clips": 5, "rated_clips": 0}
+    progress = page.context["progress"]
+    assert (progress["clips"], progress["rated_clips"]) == (5, 0)
+    assert progress["parts"] == {position: 1 for position in range(1, 6)}  # no sound-off parts
     assert b"Clip 1 of 5" in page.content
     refused = client.post(url, {"q_quality": 3})
     assert refused.status_code == 409 and b"play the clip" in refused.content
