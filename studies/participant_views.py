@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from functools import wraps
+from urllib.parse import urlencode
 
 from django.core.exceptions import ValidationError
 from django.http import Http404, HttpRequest, HttpResponse, JsonResponse
@@ -21,7 +22,8 @@ from annotator.ranges import ranged_file_response
 from config.envelope import error_response
 from studies import selectors
 from studies.forms import DemographicsForm
-from studies.models import Participant, Study
+from studies.media_keys import media_key_make, media_key_read
+from studies.models import Participant, Stimulus, Study
 from studies.participation import (
     DuplicateParticipant,
     RatingRefused,
@@ -204,9 +206,16 @@ def demographics(request: HttpRequest, participant: Participant) -> HttpResponse
 
 def _trial_context(request: HttpRequest, participant: Participant, trial, errors: dict) -> dict:
     stimulus = trial.stimulus
-    media = lambda kind: reverse(  # noqa: E731
-        "studies:trial_media", kwargs={"token": participant.token, "seq": trial.seq, "kind": kind}
-    )
+
+    def media(kind: str) -> str:
+        url = reverse(
+            "studies:trial_media",
+            kwargs={"token": participant.token, "seq": trial.seq, "kind": kind},
+        )
+        name = getattr(stimulus, _MEDIA[kind]).name
+        key = media_key_make(token=participant.token, seq=trial.seq, kind=kind, name=name)
+        return f"{url}?{urlencode({'key': key})}"
+
     config = {
         "duration": stimulus.duration,
         "muted": trial.muted,
@@ -294,12 +303,27 @@ def trial_played(request: HttpRequest, participant: Participant, seq: int) -> Ht
     return JsonResponse({"played": True, "play_count": trial.play_count})
 
 
-@participant_page
-def trial_media(
-    request: HttpRequest, participant: Participant, seq: int, kind: str
-) -> HttpResponse:
+@never_cache
+def trial_media(request: HttpRequest, token: str, seq: int, kind: str) -> HttpResponse:
     if kind not in _MEDIA:
         raise Http404("unknown media")
+    name = media_key_read(request.GET.get("key", ""), token=token, seq=seq, kind=kind)
+    if name is None:
+        return _trial_media_checked(request, token, seq, kind)
+    if throttled("participant", token):
+        return _too_many(request)
+    storage = Stimulus._meta.get_field(_MEDIA[kind]).storage
+    try:
+        handle = storage.open(name, "rb")
+    except FileNotFoundError:
+        raise Http404("this clip has no such media") from None
+    return ranged_file_response(request, handle, name=name)
+
+
+@participant_page
+def _trial_media_checked(
+    request: HttpRequest, participant: Participant, seq: int, kind: str
+) -> HttpResponse:
     trial = selectors.participant_trial(participant, seq)
     if trial is None:
         raise Http404("no such clip")

@@ -61,12 +61,13 @@ def _lease_due(participant: Participant, now) -> bool:
     )
 
 
-def _locked_trial(trial: Trial) -> Trial:
+def _locked_trial(trial: Trial, *, with_clip: bool = False) -> Trial:
     # The trial and its participant in one statement, both rows locked (not the study's or the
     # clip's, which every participant shares).
+    related = ("participant__study", "stimulus") if with_clip else ("participant__study",)
     return (
         Trial.objects.select_for_update(of=("self", "participant"))
-        .select_related("participant__study", "stimulus")
+        .select_related(*related)
         .get(pk=trial.pk)
     )
 
@@ -297,7 +298,7 @@ def trial_play_record(*, trial: Trial, play_seconds: float) -> Trial:
     """Return the trial marked as played through; RatingRefused if the browser played too little."""
     now = timezone.now()
     with transaction.atomic():
-        trial = _locked_trial(trial)
+        trial = _locked_trial(trial, with_clip=True)
         participant = trial.participant
         if participant.stage != Participant.Stage.TRIALS or trial.rated_at is not None:
             raise RatingRefused("this clip is no longer open", code="closed")

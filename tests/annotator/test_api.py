@@ -10,18 +10,9 @@ from django.test import Client
 
 from annotator.assignment import assignment_next
 from annotator.models import Segment
-from tests.annotator.factories import make_project, make_rater
+from tests.annotator.factories import make_rater
 
 pytestmark = pytest.mark.django_db
-
-
-@pytest.fixture
-def setup(demo_dir, client):
-    project = make_project(demo_dir, raters_per_take=2)
-    rater = make_rater("rater", project)
-    client.force_login(rater)
-    assignment = assignment_next(project=project, rater=rater).assignment
-    return project, rater, assignment, client
 
 
 def _put(client, assignment, segment_id, **body):
@@ -36,8 +27,8 @@ def _segment(start=1.0, end=2.0, base_version=0, **extra):
     return {"base_version": base_version, "start": start, "end": end, "level": 3, **extra}
 
 
-def test_assignment_detail_has_words_media_labels(setup):
-    _, _, assignment, client = setup
+def test_assignment_detail_has_words_media_labels(working_rater):
+    _, _, assignment, client = working_rater
     response = client.get(f"/api/assignments/{assignment.pk}")
     assert response.status_code == 200
     body = response.json()
@@ -61,8 +52,8 @@ def test_assignment_detail_has_words_media_labels(setup):
     assert len(document["peaks"]) == pytest.approx(assignment.take.duration * 100, abs=1)
 
 
-def test_put_creates_then_updates_with_versions(setup):
-    _, _, assignment, client = setup
+def test_put_creates_then_updates_with_versions(working_rater):
+    _, _, assignment, client = working_rater
     segment_id = uuid.uuid4()
     created = _put(client, assignment, segment_id, **_segment(keywords=[0]))
     assert created.status_code == 200, created.json()
@@ -73,8 +64,8 @@ def test_put_creates_then_updates_with_versions(setup):
     assert (stored.version, stored.end, stored.level) == (2, 2.5, 3)
 
 
-def test_repeated_put_is_idempotent(setup):
-    _, _, assignment, client = setup
+def test_repeated_put_is_idempotent(working_rater):
+    _, _, assignment, client = working_rater
     segment_id = uuid.uuid4()
     first = _put(client, assignment, segment_id, **_segment())
     again = _put(client, assignment, segment_id, **_segment())
@@ -83,8 +74,8 @@ def test_repeated_put_is_idempotent(setup):
     assert Segment.objects.count() == 1
 
 
-def test_stale_write_is_refused_with_409_and_the_current_segment(setup):
-    _, _, assignment, client = setup
+def test_stale_write_is_refused_with_409_and_the_current_segment(working_rater):
+    _, _, assignment, client = working_rater
     segment_id = uuid.uuid4()
     _put(client, assignment, segment_id, **_segment())
     _put(client, assignment, segment_id, **_segment(end=3.0, base_version=1))
@@ -97,8 +88,8 @@ def test_stale_write_is_refused_with_409_and_the_current_segment(setup):
     assert Segment.objects.get(pk=segment_id).end == 3.0
 
 
-def test_delete_is_idempotent_and_versioned_and_undo_revives(setup):
-    _, _, assignment, client = setup
+def test_delete_is_idempotent_and_versioned_and_undo_revives(working_rater):
+    _, _, assignment, client = working_rater
     segment_id = uuid.uuid4()
     _put(client, assignment, segment_id, **_segment())
     url = f"/api/assignments/{assignment.pk}/segments/{segment_id}"
@@ -112,8 +103,8 @@ def test_delete_is_idempotent_and_versioned_and_undo_revives(setup):
     assert len(client.get(f"/api/assignments/{assignment.pk}/segments").json()) == 1
 
 
-def test_overlapping_segments_are_refused_but_touching_edges_are_fine(setup):
-    _, _, assignment, client = setup
+def test_overlapping_segments_are_refused_but_touching_edges_are_fine(working_rater):
+    _, _, assignment, client = working_rater
     _put(client, assignment, uuid.uuid4(), **_segment(1.0, 2.0))
     touching = _put(client, assignment, uuid.uuid4(), **_segment(2.0, 3.0))
     assert touching.status_code == 200
@@ -132,16 +123,16 @@ def test_overlapping_segments_are_refused_but_touching_edges_are_fine(setup):
         (_segment(level=None, emotion=3), "emotion"),
     ],
 )
-def test_invalid_segments_answer_422_in_the_envelope(setup, body, field):
-    _, _, assignment, client = setup
+def test_invalid_segments_answer_422_in_the_envelope(working_rater, body, field):
+    _, _, assignment, client = working_rater
     response = _put(client, assignment, uuid.uuid4(), **body)
     assert response.status_code == 422
     assert response.json()["error"]["details"]["field"] == field
     assert not Segment.objects.exists()
 
 
-def test_schema_violations_use_the_same_envelope(setup):
-    _, _, assignment, client = setup
+def test_schema_violations_use_the_same_envelope(working_rater):
+    _, _, assignment, client = working_rater
     response = _put(client, assignment, uuid.uuid4(), base_version=0, start=1, end=2, level=11)
     assert response.status_code == 422
     assert response.json()["error"]["code"] == "validation"
@@ -149,8 +140,8 @@ def test_schema_violations_use_the_same_envelope(setup):
     assert bad_uuid.status_code == 422 and "error" in bad_uuid.json()
 
 
-def test_submit_lists_missing_keywords_then_succeeds(setup):
-    _, _, assignment, client = setup
+def test_submit_lists_missing_keywords_then_succeeds(working_rater):
+    _, _, assignment, client = working_rater
     segment_id = uuid.uuid4()
     _put(client, assignment, segment_id, **_segment(level=5))
     refused = client.post(f"/api/assignments/{assignment.pk}/submit")
@@ -165,8 +156,8 @@ def test_submit_lists_missing_keywords_then_succeeds(setup):
     assert late.status_code == 403 and late.json()["error"]["code"] == "read_only"
 
 
-def test_other_raters_assignments_answer_404(setup, demo_dir):
-    project, _, assignment, _ = setup
+def test_other_raters_assignments_answer_404(working_rater, demo_dir):
+    project, _, assignment, _ = working_rater
     intruder = make_rater("intruder", project)
     other = Client()
     other.force_login(intruder)
@@ -177,8 +168,8 @@ def test_other_raters_assignments_answer_404(setup, demo_dir):
     assert not Segment.objects.exists()
 
 
-def test_staff_read_any_assignment_but_cannot_write_it(setup):
-    project, _, assignment, _ = setup
+def test_staff_read_any_assignment_but_cannot_write_it(working_rater):
+    project, _, assignment, _ = working_rater
     staff = Client()
     staff.force_login(make_rater("boss", staff=True))
     detail = staff.get(f"/api/assignments/{assignment.pk}")
@@ -186,15 +177,15 @@ def test_staff_read_any_assignment_but_cannot_write_it(setup):
     assert _put(staff, assignment, uuid.uuid4(), **_segment()).status_code == 403
 
 
-def test_anonymous_requests_answer_401_in_the_envelope(setup):
-    _, _, assignment, _ = setup
+def test_anonymous_requests_answer_401_in_the_envelope(working_rater):
+    _, _, assignment, _ = working_rater
     response = Client().get(f"/api/assignments/{assignment.pk}")
     assert response.status_code == 401
     assert response.json()["error"]["code"] == "not_authenticated"
 
 
-def test_unsafe_methods_need_the_csrf_token(setup):
-    _, rater, assignment, _ = setup
+def test_unsafe_methods_need_the_csrf_token(working_rater):
+    _, rater, assignment, _ = working_rater
     strict = Client(enforce_csrf_checks=True)
     strict.force_login(rater)
     response = _put(strict, assignment, uuid.uuid4(), **_segment())
@@ -210,8 +201,8 @@ def test_openapi_schema_is_published(client):
     assert "/api/projects/{slug}/next" in paths
 
 
-def test_my_assignments_lists_only_mine(setup):
-    project, rater, assignment, client = setup
+def test_my_assignments_lists_only_mine(working_rater):
+    project, rater, assignment, client = working_rater
     other = make_rater("other", project)
     assignment_next(project=project, rater=other)
     listed = client.get("/api/assignments").json()
@@ -219,8 +210,8 @@ def test_my_assignments_lists_only_mine(setup):
     assert listed[0]["url"] == f"/annotate/{assignment.pk}/"
 
 
-def test_heartbeat_renews_the_lease_and_adds_time_spent(setup):
-    _, _, assignment, client = setup
+def test_heartbeat_renews_the_lease_and_adds_time_spent(working_rater):
+    _, _, assignment, client = working_rater
     Assignment = type(assignment)
     Assignment.objects.filter(pk=assignment.pk).update(leased_until=None, active_seconds=10)
     response = client.post(
@@ -240,9 +231,9 @@ def test_heartbeat_renews_the_lease_and_adds_time_spent(setup):
     assert too_much.status_code == 422
 
 
-def test_a_body_over_the_size_limit_answers_413_in_the_envelope(setup, settings):
+def test_a_body_over_the_size_limit_answers_413_in_the_envelope(working_rater, settings):
     # Django answered its HTML 400 page (found while fuzzing the API, tests/annotator/test_fuzz_api.py).
-    _, _, assignment, client = setup
+    _, _, assignment, client = working_rater
     settings.DATA_UPLOAD_MAX_MEMORY_SIZE = 1000
     response = _put(client, assignment, uuid.uuid4(), **_segment(flag="x" * 2000))
     assert response.status_code == 413
@@ -251,9 +242,9 @@ def test_a_body_over_the_size_limit_answers_413_in_the_envelope(setup, settings)
 
 
 @pytest.mark.parametrize("index", [2**31, 2**63, -1])
-def test_keyword_indices_outside_the_column_answer_422(setup, index):
+def test_keyword_indices_outside_the_column_answer_422(working_rater, index):
     # 2**63 made SQLite raise OverflowError: a 500 (found by tests/annotator/test_fuzz_api.py).
-    _, _, assignment, client = setup
+    _, _, assignment, client = working_rater
     response = _put(client, assignment, uuid.uuid4(), **_segment(keywords=[index]))
     assert response.status_code == 422
     assert response.json()["error"]["code"] == "validation"
@@ -261,9 +252,9 @@ def test_keyword_indices_outside_the_column_answer_422(setup, index):
 
 
 @pytest.mark.parametrize("slug", ["%00", "p%00", "p%20q", "%C3%A9"])
-def test_a_slug_no_project_can_have_answers_404(setup, slug):
+def test_a_slug_no_project_can_have_answers_404(working_rater, slug):
     # A NUL byte made PostgreSQL raise DataError: a 500 (found by tests/annotator/test_fuzz_api.py).
-    _, _, _, client = setup
+    _, _, _, client = working_rater
     response = client.post(f"/api/projects/{slug}/next")
     assert response.status_code == 404
     assert response.json()["error"] == {

@@ -13,19 +13,14 @@ from datetime import timedelta
 import pytest
 from django.utils import timezone
 
-from annotator.assignment import assignment_next
 from annotator.leases import LEASE_RENEWAL_STEP, lease_renewal_due
-from tests.annotator.factories import make_project, make_rater
 
 pytestmark = pytest.mark.django_db
 
 
 @pytest.fixture
-def autosave(demo_dir, client):
-    project = make_project(demo_dir, raters_per_take=2)
-    rater = make_rater("rater", project)
-    client.force_login(rater)
-    assignment = assignment_next(project=project, rater=rater).assignment
+def autosave(working_rater):
+    _, _, assignment, client = working_rater
     url = f"/api/assignments/{assignment.pk}/segments/{uuid.uuid4()}"
 
     def put(base_version: int, **body):

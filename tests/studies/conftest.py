@@ -32,3 +32,25 @@ def fresh_throttle():
     cache.clear()
     yield
     cache.clear()
+
+
+@pytest.fixture
+def clip_page(study):
+    """Return (client, participant, trial, path, html, config): a participant's first clip page,
+    shown once (so later requests of it are not the first showing)."""
+    import json
+    import re
+
+    from django.test import Client
+
+    from studies.models import Trial
+    from tests.studies.factories import start, to_trials
+
+    client = Client()
+    participant = start(client, study)
+    to_trials(client, participant)
+    path = client.get(f"/s/{participant.token}/", follow=True).redirect_chain[-1][0]
+    html = client.get(path).content
+    found = re.search(rb'id="trial-config" type="application/json">(.*?)</script>', html, re.S)
+    trial = Trial.objects.get(participant=participant, seq=int(path.rstrip("/").split("/")[-1]))
+    return client, participant, trial, path, html, json.loads(found.group(1))
