@@ -94,8 +94,7 @@ def participant_trial(participant: Participant, seq: int) -> Trial | None:
 
 
 def participant_progress(participant: Participant) -> dict:
-    """Return {clips, rated_clips, parts}: the playlist's clip count, how many are fully rated,
-    and the number of parts (trials) of each clip position."""
+    """Return {clips, rated_clips, parts}: clip count, clips fully rated, trials per position."""
     rows = (
         participant.trials.order_by()  # the default ordering would join the participant and study
         .values("position")

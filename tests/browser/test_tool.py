@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import re
+import signal
 from pathlib import Path
 
 import pytest
 from django.core.management import call_command
+from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 from playwright.sync_api import expect
 
@@ -244,15 +247,22 @@ def test_network_cut_lost_responses_and_a_crash_lose_nothing_and_duplicate_nothi
     ]
     assert all(status == 200 for status in applied)
 
-    # 4. Offline again, an edit, then the tab dies: a new tab restores the edit and sends it.
-    # (The browser is offline, so even the closing tab's last try on "visibilitychange",
-    # which request interception does not see, cannot get through.)
+    # 4. Offline again, an edit, then the tab's renderer crashes: a new tab restores the edit
+    # from localStorage and sends it. A crash, not page.close(): closing runs the page's
+    # "visibilitychange" flush, a keepalive request that the browser may still deliver once it
+    # is back online, and then there would be nothing left to restore.
     context = page.context
     context.set_offline(True)
     segment_rows(page).nth(0).click()
     page.keyboard.press("r")
     expect(save_state(page)).to_contain_text("Offline", timeout=10_000)
-    page.close()  # no beforeunload: as a crash
+    processes = context.browser.new_browser_cdp_session().send("SystemInfo.getProcessInfo")
+    for process in processes["processInfo"]:
+        if process["type"] == "renderer":
+            os.kill(process["id"], signal.SIGKILL)
+    with pytest.raises(PlaywrightError, match="crashed"):
+        page.wait_for_timeout(5_000)
+    page.close()
     assert Segment.objects.get(assignment=assignment, start=1.0).related is None
     context.set_offline(False)
     fresh = context.new_page()
