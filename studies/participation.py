@@ -55,10 +55,15 @@ def _lease(participant: Participant, now) -> None:
     participant.last_seen_at = now
 
 
-def _lease_due(participant: Participant, now) -> bool:
-    return lease_renewal_due(
+def _lease_extend(participant: Participant, now) -> list[str]:
+    # The fields to save: none within a minute of the last extension (lease_renewal_due).
+    due = lease_renewal_due(
         leased_until=participant.leased_until, minutes=participant.study.lease_minutes, now=now
     )
+    if not due:
+        return []
+    _lease(participant, now)
+    return ["leased_until", "last_seen_at"]
 
 
 def _locked_trial(trial: Trial, *, with_clip: bool = False) -> Trial:
@@ -286,11 +291,8 @@ def trial_show(*, trial: Trial) -> Trial:
         Trial.objects.filter(pk=trial.pk, shown_at__isnull=True).update(shown_at=now)
         trial.refresh_from_db(fields=["shown_at"])
     participant = trial.participant
-    if _lease_due(participant, now):
-        _lease(participant, now)
-        Participant.objects.filter(pk=participant.pk).update(
-            leased_until=participant.leased_until, last_seen_at=now
-        )
+    if fields := _lease_extend(participant, now):
+        participant.save(update_fields=fields)
     return trial
 
 
@@ -316,9 +318,8 @@ def trial_play_record(*, trial: Trial, play_seconds: float) -> Trial:
             shown = trial.shown_at or now
             trial.play_wall_seconds = (now - shown).total_seconds()
         trial.save(update_fields=["play_count", "played_at", "play_seconds", "play_wall_seconds"])
-        if _lease_due(participant, now):
-            _lease(participant, now)
-            participant.save(update_fields=["leased_until", "last_seen_at"])
+        if fields := _lease_extend(participant, now):
+            participant.save(update_fields=fields)
         return trial
 
 
@@ -382,9 +383,7 @@ def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
         trial.save(update_fields=update)
         # Only what changed is written: most ratings change nothing on the participant row.
         changed = ["attention_failures"] if participant.attention_failures != failures else []
-        if _lease_due(participant, now):
-            _lease(participant, now)
-            changed += ["leased_until", "last_seen_at"]
+        changed += _lease_extend(participant, now)
         study = participant.study
         if participant.attention_failures >= study.max_attention_failures:
             participant.status = Participant.Status.EXCLUDED
