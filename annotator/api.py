@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import re
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import datetime
 from typing import Annotated, Literal
 
@@ -298,6 +300,15 @@ def _assignment_for(request: HttpRequest, assignment_id: int) -> Assignment:
     return assignment
 
 
+@contextmanager
+def _visible_or_404() -> Iterator[None]:
+    """Answer 404 for an assignment the user may not see, as _assignment_for does."""
+    try:
+        yield
+    except Assignment.DoesNotExist:
+        raise Http404("no such assignment") from None
+
+
 def _detail(request: HttpRequest, assignment: Assignment) -> dict:
     take = assignment.take
 
@@ -425,7 +436,6 @@ def segment_write(
     request: HttpRequest, assignment_id: int, segment_id: uuid.UUID, payload: SegmentWrite
 ):
     """Create or update one of my segments (idempotent; 409 when base_version is stale)."""
-    assignment = _assignment_for(request, assignment_id)
     data = SegmentData(
         start=payload.start,
         end=payload.end,
@@ -435,13 +445,15 @@ def segment_write(
         emotion=payload.emotion,
         keywords=tuple(payload.keywords),
     )
-    segment = segment_put(
-        assignment=assignment,
-        user=request.user,
-        segment_id=segment_id,
-        base_version=payload.base_version,
-        data=data,
-    )
+    # The service finds and locks the assignment in one statement (no lookup here first).
+    with _visible_or_404():
+        segment = segment_put(
+            assignment_id=assignment_id,
+            user=request.user,
+            segment_id=segment_id,
+            base_version=payload.base_version,
+            data=data,
+        )
     return _segment_out(segment)
 
 
@@ -454,10 +466,13 @@ def segment_remove(
     request: HttpRequest, assignment_id: int, segment_id: uuid.UUID, base_version: int
 ):
     """Delete one of my segments (idempotent; 409 when base_version is stale)."""
-    assignment = _assignment_for(request, assignment_id)
-    segment = segment_delete(
-        assignment=assignment, user=request.user, segment_id=segment_id, base_version=base_version
-    )
+    with _visible_or_404():
+        segment = segment_delete(
+            assignment_id=assignment_id,
+            user=request.user,
+            segment_id=segment_id,
+            base_version=base_version,
+        )
     if segment is None:
         raise Http404("no such segment")
     return {"id": segment.pk, "deleted": True, "version": segment.version}

@@ -10,6 +10,7 @@ from django.db.models import Q
 
 from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
+from annotator.selectors import assignments_visible_to
 
 # Segment edges are stored at millisecond resolution (DESIGN §3).
 TIME_DECIMALS = 3
@@ -48,6 +49,14 @@ class SegmentData:
     flag: str = ""
     emotion: int | None = None
     keywords: tuple[int, ...] = field(default_factory=tuple)
+
+
+def _assignment_locked(assignment_id: int, user) -> Assignment:
+    # One statement finds the assignment (DoesNotExist when the user may not see it), reads its
+    # project and take, and locks its row: every write of its segments queues here. Only its
+    # row (OF self): PostgreSQL would otherwise lock the project and take that all raters share.
+    visible = assignments_visible_to(user)
+    return visible.select_for_update(of=("self",)).get(pk=assignment_id)
 
 
 def _check_writable(assignment: Assignment, user) -> None:
@@ -139,25 +148,21 @@ def segment_content(segment: Segment) -> SegmentData:
 
 def segment_put(
     *,
-    assignment: Assignment,
+    assignment_id: int,
     user,
     segment_id: uuid.UUID,
     base_version: int,
     data: SegmentData,
 ) -> Segment:
-    """Return the segment after creating or updating it; retries of an applied write are no-ops."""
-    # What only reads goes before the write lock: SQLite runs one write transaction at a time,
-    # so every statement kept out of it shortens the other raters' wait.
-    _check_writable(assignment, user)
-    clean = _validated(data, assignment=assignment)
-    words = _keyword_words(assignment, clean.keywords)
+    """Return the segment after creating or updating it; retries of an applied write are no-ops.
+
+    Assignment.DoesNotExist when the user may not see the assignment.
+    """
     with transaction.atomic():
-        project = assignment.project
-        assignment = Assignment.objects.select_for_update().get(pk=assignment.pk)
-        # The project as read before the lock: its settings are not the rater's to change.
-        assignment.project = project
-        # Again under the lock: the assignment may have been submitted in between.
+        assignment = _assignment_locked(assignment_id, user)
         _check_writable(assignment, user)
+        clean = _validated(data, assignment=assignment)
+        words = _keyword_words(assignment, clean.keywords)
         current, clash = _segment_and_clash(assignment, segment_id, clean)
         if current is not None:
             if current.assignment_id != assignment.pk:
@@ -198,15 +203,14 @@ def segment_put(
 
 
 def segment_delete(
-    *, assignment: Assignment, user, segment_id: uuid.UUID, base_version: int
+    *, assignment_id: int, user, segment_id: uuid.UUID, base_version: int
 ) -> Segment | None:
-    """Return the deleted segment (a tombstone), or None if it never existed; repeats are no-ops."""
+    """Return the deleted segment (a tombstone), or None if it never existed; repeats are no-ops.
+
+    Assignment.DoesNotExist when the user may not see the assignment.
+    """
     with transaction.atomic():
-        assignment = (
-            Assignment.objects.select_for_update(of=("self",))
-            .select_related("project")
-            .get(pk=assignment.pk)
-        )
+        assignment = _assignment_locked(assignment_id, user)
         _check_writable(assignment, user)
         current = (
             Segment.objects.select_for_update(of=("self",))

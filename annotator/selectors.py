@@ -52,14 +52,17 @@ def assignment_segment_arrays(assignment: Assignment) -> fusion.Segments:
     return segments_as_arrays(rows, semantic=assignment.project.kind == "semantic")
 
 
+def assignments_visible_to(user) -> QuerySet[Assignment]:
+    """Return the assignments a user may read (their own; every one for staff), project and take."""
+    assignments = Assignment.objects.select_related("project", "take")
+    return assignments if user.is_staff else assignments.filter(rater=user)
+
+
 def assignment_visible_to(user, assignment_id: int) -> Assignment | None:
     """Return the assignment if the user is its rater or staff, else None."""
-    assignments = Assignment.objects.select_related("project", "take")
-    if not user.is_staff:
-        assignments = assignments.filter(rater=user)
     # get(), not first(): first() sorts by the default ordering (the joined project and take).
     try:
-        return assignments.get(pk=assignment_id)
+        return assignments_visible_to(user).get(pk=assignment_id)
     except Assignment.DoesNotExist:
         return None
 

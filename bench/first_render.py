@@ -81,7 +81,7 @@ for i in range(n):
     inside = [w["index"] for w in words if w["end"] > start and w["start"] < end]
     keywords = tuple(inside[: int(rng.integers(1, 3))]) if level >= 2 and inside else ()
     segment_put(
-        assignment=assignment,
+        assignment_id=assignment.pk,
         user=user,
         segment_id=uuid.uuid4(),
         base_version=0,

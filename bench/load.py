@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing
 import os
 import random
@@ -56,6 +57,9 @@ SEGMENT_PUT = "PUT /api/assignments/{n}/segments/{uuid}"
 # A participant's pauses (seconds): reading a page, choosing the ratings after a clip.
 READ_S = (1.5, 3.0)
 RATE_S = (1.0, 2.5)
+# People arrive spread over the first ARRIVALS_S seconds (less in runs shorter than 30 s).
+ARRIVALS_S = 10.0
+WINDOW_S = 10.0
 
 SETUP = """
 import json, sys
@@ -134,14 +138,15 @@ class Client(Browser):
 
     def timed(self, method: str, path: str, body: bytes | None = None, headers=None):
         """Return (status, response, body) and record the request."""
-        sent = time.perf_counter()
+        sent, sent_at = time.perf_counter(), time.time()
         try:
             status, response, data = self.request(method, path, body, headers)
         except OSError as error:
-            self.log.append((route(method, path), 0, time.perf_counter() - sent, str(error)))
+            elapsed = time.perf_counter() - sent
+            self.log.append((route(method, path), 0, elapsed, str(error), sent_at))
             raise
         note = data[:160].decode(errors="replace") if status >= 400 else ""
-        self.log.append((route(method, path), status, time.perf_counter() - sent, note))
+        self.log.append((route(method, path), status, time.perf_counter() - sent, note, sent_at))
         return status, response, data
 
     def page(self, path: str, method: str = "GET", fields: dict | None = None):
@@ -190,9 +195,10 @@ def _annotator(port: int, account: list, begin: float, stop: float, log: list, p
             try:
                 for status, elapsed, body in autosaver.save():
                     note = body[:160].decode(errors="replace") if status >= 400 else ""
-                    log.append((SEGMENT_PUT, status, elapsed, note))
+                    log.append((SEGMENT_PUT, status, elapsed, note, time.time() - elapsed))
             except OSError as error:
-                log.append((SEGMENT_PUT, 0, time.perf_counter() - began, str(error)))
+                elapsed = time.perf_counter() - began
+                log.append((SEGMENT_PUT, 0, elapsed, str(error), time.time() - elapsed))
             if time.monotonic() >= beat:
                 beat += HEARTBEAT_S
                 client.timed(
@@ -271,7 +277,7 @@ def _client_process(
     time.sleep(max(0.0, start_at - time.time()))
     now = time.monotonic()
     stop = now + seconds
-    ramp = min(10.0, seconds / 3)
+    ramp = min(ARRIVALS_S, seconds / 3)
     threads = [
         threading.Thread(
             target=_annotator, args=(port, account, now + offset * ramp, stop, log, puts)
@@ -418,6 +424,7 @@ def run(database: str, args) -> dict:
     return {
         "database": database,
         "log": [entry for got, _ in results for entry in got],
+        "start_at": start_at,
         "client_cpu_s": sum(cpu for _, cpu in results),
         "server_cpu_s": cpu_after[0] - cpu_before[0],
         "postgres_cpu_s": cpu_after[1] - cpu_before[1],
@@ -432,6 +439,20 @@ def run(database: str, args) -> dict:
 
 def _quantile(ms: list[float], q: float) -> float:
     return ms[min(len(ms) - 1, int(q * len(ms)))] if ms else float("nan")
+
+
+def _p95_windows(log: list, start_at: float, seconds: float) -> list[str]:
+    """Return "a–b s: p95" for each window of the run, by the time the requests were sent."""
+    windows: dict[int, list[float]] = defaultdict(list)
+    for entry in log:
+        if entry[1]:
+            windows[int(max(0.0, entry[4] - start_at) // WINDOW_S)].append(1000 * entry[2])
+    labels = []
+    for index in range(math.ceil(seconds / WINDOW_S)):
+        ms = sorted(windows.get(index, []))
+        begin = index * WINDOW_S
+        labels.append(f"{begin:g}–{begin + WINDOW_S:g} s {_quantile(ms, 0.95):.0f} ms;")
+    return labels
 
 
 def report(result: dict, args) -> bool:
@@ -459,6 +480,8 @@ def report(result: dict, args) -> bool:
             f" {errors:6d} {conflicts:4d}"
         )
     log = result["log"]
+    print(f"  p95 by {WINDOW_S:g} s of the run (people arrive in the first {ARRIVALS_S:g} s):")
+    print("   " + "".join(f" {label}" for label in _p95_windows(log, result["start_at"], seconds)))
     ms = sorted(1000 * e[2] for e in log if e[1])
     errors = [e for e in log if e[1] == 0 or (e[1] >= 400 and e[1] != 409)]
     for entry in [*errors[:5], *[e for e in log if e[1] == 409][:3]]:

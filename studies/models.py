@@ -100,12 +100,6 @@ class Study(models.Model):
             raise ValidationError({"redirect_url": "the redirect must be an http(s) URL"})
         self.redirect_url = url
 
-    @property
-    def min_points(self) -> int:
-        """Return the smallest scale among the study's questions (5 when it has none)."""
-        points = [q.points for q in self.questions.all()]
-        return min(points) if points else 5
-
 
 class Question(models.Model):
     """One Likert item asked about every clip."""

@@ -23,7 +23,7 @@ from config.envelope import error_response
 from studies import selectors
 from studies.forms import DemographicsForm
 from studies.media_keys import media_key_make, media_key_read
-from studies.models import Participant, Stimulus, Study
+from studies.models import Participant, Stimulus, Study, Trial
 from studies.participation import (
     DuplicateParticipant,
     RatingRefused,
@@ -81,9 +81,11 @@ def participant_page(view):
     return wrapper
 
 
-def _resume(participant: Participant) -> HttpResponse:
+def _resume(participant: Participant, *, seq: int | None = None) -> HttpResponse:
+    # seq: the current clip's number when the caller knows it (spares the query).
     if participant.stage == Participant.Stage.TRIALS:
-        seq = participant_current_seq(participant)
+        if seq is None:
+            seq = participant_current_seq(participant)
         if seq is None:
             # Only an empty playlist gets here (its study lost every clip).
             return HttpResponse("No clips are available in this study.", status=503)
@@ -258,8 +260,7 @@ def _trial_context(request: HttpRequest, participant: Participant, trial, errors
 @participant_page
 @require_http_methods(["GET", "POST"])
 def trial(request: HttpRequest, participant: Participant, seq: int) -> HttpResponse:
-    current = participant_current_trial(participant)
-    if participant.stage != Participant.Stage.TRIALS or current is None or current.seq != seq:
+    if participant.stage != Participant.Stage.TRIALS:
         return _resume(participant)
     errors: dict[str, str] = {}
     message = ""
@@ -267,13 +268,18 @@ def trial(request: HttpRequest, participant: Participant, seq: int) -> HttpRespo
     if request.method == "POST":
         values = {name[2:]: value for name, value in request.POST.items() if name.startswith("q_")}
         try:
-            participant = trial_rate(trial=current, values=values)
+            rated = trial_rate(participant=participant, seq=seq, values=values)
+        except Trial.DoesNotExist:
+            return _resume(participant)
         except RatingRefused as refused:
+            # Shown again with the reason; a clip that is no longer current redirects below.
             errors, message = refused.details if refused.code == "incomplete" else {}, str(refused)
             status = 409 if refused.code in ("not_played", "not_current", "closed") else 400
-            current.refresh_from_db()
         else:
-            return _resume(participant)
+            return _resume(rated.participant, seq=rated.next_seq)
+    current = participant_current_trial(participant)
+    if current is None or current.seq != seq:
+        return _resume(participant)
     current = trial_show(trial=current)
     context = _trial_context(request, participant, current, errors)
     context["message"] = message
@@ -283,9 +289,6 @@ def trial(request: HttpRequest, participant: Participant, seq: int) -> HttpRespo
 @participant_page
 @require_POST
 def trial_played(request: HttpRequest, participant: Participant, seq: int) -> HttpResponse:
-    trial = selectors.participant_trial(participant, seq)
-    if trial is None:
-        return error_response("not_found", "no such clip", 404)
     raw = request.POST.get("play_seconds")
     if raw is None and request.content_type == "application/json":
         try:
@@ -297,7 +300,9 @@ def trial_played(request: HttpRequest, participant: Participant, seq: int) -> Ht
     except (TypeError, ValueError):
         return error_response("invalid", "play_seconds must be a number", 400)
     try:
-        trial = trial_play_record(trial=trial, play_seconds=play_seconds)
+        trial = trial_play_record(participant=participant, seq=seq, play_seconds=play_seconds)
+    except Trial.DoesNotExist:
+        return error_response("not_found", "no such clip", 404)
     except RatingRefused as refused:
         return error_response(refused.code, str(refused), 409, refused.details)
     return JsonResponse({"played": True, "play_count": trial.play_count})

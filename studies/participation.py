@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from datetime import timedelta
+from typing import NamedTuple
 
 from django.core.exceptions import ValidationError
 from django.db import IntegrityError, transaction
@@ -18,7 +19,7 @@ from django.db.models import Count, Q
 from django.utils import timezone
 
 from annotator.leases import lease_renewal_due
-from studies.models import Participant, Question, Rating, Stimulus, Study, Trial
+from studies.models import Participant, Question, Rating, Study, Trial
 from studies.playlists import Candidate, attention_positions, playlist_build
 
 # A clip counts as played through when the browser played this share of it.
@@ -66,15 +67,20 @@ def _lease_extend(participant: Participant, now) -> list[str]:
     return ["leased_until", "last_seen_at"]
 
 
-def _locked_trial(trial: Trial, *, with_clip: bool = False) -> Trial:
-    # The trial and its participant in one statement, both rows locked (not the study's or the
-    # clip's, which every participant shares).
-    related = ("participant__study", "stimulus") if with_clip else ("participant__study",)
-    return (
+def _locked_trial(participant: Participant, seq: int, *, with_clip: bool = False) -> Trial:
+    # The participant's trial found, read with its participant and locked in one statement:
+    # both rows (not the study's or the clip's, which every participant shares).
+    # Trial.DoesNotExist when the participant has no such trial.
+    related = ("participant", "stimulus") if with_clip else ("participant",)
+    trial = (
         Trial.objects.select_for_update(of=("self", "participant"))
         .select_related(*related)
-        .get(pk=trial.pk)
+        .get(participant_id=participant.pk, seq=seq)
     )
+    # The study as the caller read it a moment ago: its settings are not the participant's to
+    # change, and joining it again would cost more than the rest of the statement.
+    trial.participant.study = participant.study
+    return trial
 
 
 def _locked(participant: Participant) -> Participant:
@@ -186,63 +192,88 @@ def participant_demographics_submit(
 # ---------------------------------------------------------------- playlists
 
 
-def stimulus_load(study: Study, now=None) -> dict[int, int]:
-    """Return, per stimulus of the study, how many playlists rated it or hold it under a lease."""
+def stimulus_load(
+    study: Study, now=None, *, stimulus_ids: Iterable[int] | None = None
+) -> dict[int, int]:
+    """Return, per stimulus of the study, how many playlists rated it or hold it under a lease.
+
+    stimulus_ids: the study's stimuli when the caller has them (spares reading them here).
+    """
     now = now or timezone.now()
-    rated = Q(trials__rated_at__isnull=False) & ~Q(
-        trials__participant__status=Participant.Status.EXCLUDED
+    if stimulus_ids is None:
+        stimulus_ids = study.stimuli.order_by().values_list("pk", flat=True)
+    rated = Q(rated_at__isnull=False) & ~Q(participant__status=Participant.Status.EXCLUDED)
+    leased = Q(
+        rated_at__isnull=True,
+        participant__status=Participant.Status.ACTIVE,
+        participant__leased_until__gt=now,
     )
-    leased = (
-        Q(trials__rated_at__isnull=True)
-        & Q(trials__participant__status=Participant.Status.ACTIVE)
-        & Q(trials__participant__leased_until__gt=now)
+    # From the trials of the study's participants, grouped by clip: one join, not one per clip.
+    # It runs under the study's lock at every arrival, so it must stay cheap as playlists grow.
+    counted = (
+        Trial.objects.filter(participant__study=study, is_attention=False, part=0)
+        .filter(rated | leased)
+        .order_by()
+        .values_list("stimulus_id")
+        .annotate(load=Count("pk"))
     )
-    counted = Q(trials__is_attention=False, trials__part=0) & (rated | leased)
-    rows = study.stimuli.annotate(load=Count("trials", filter=counted)).values_list("pk", "load")
-    return dict(rows)
+    load = dict.fromkeys(stimulus_ids, 0)
+    load.update(counted)
+    return load
 
 
 def _rng_for(participant: Participant) -> random.Random:
     return random.Random(f"{participant.study_id}:{participant.token}")
 
 
-def _question_parts(study: Study) -> list[bool]:
+def _question_parts(questions: list[tuple[bool, int]]) -> list[bool]:
     """Return, in question order, the sound settings of a clip's parts (muted = False)."""
     parts: list[bool] = []
-    for question in study.questions.order_by("order", "pk"):
-        if question.audio not in parts:
-            parts.append(question.audio)
+    for audio, _ in questions:
+        if audio not in parts:
+            parts.append(audio)
     return parts or [True]
 
 
 def playlist_assign(*, participant: Participant, now=None) -> list[Trial]:
     """Return the participant's trials, created on the first call from a balanced playlist."""
     now = now or timezone.now()
-    with transaction.atomic():
+    # No savepoint: a failure here fails the caller's transaction too, and it costs two queries.
+    with transaction.atomic(savepoint=False):
         existing = list(participant.trials.order_by("seq"))
         if existing:
             return existing
+        study = participant.study
+        # Read before the study's lock, which every arriving participant waits for: the clips
+        # and the questions (which cannot change once anyone has started, services.question_add).
+        # In the default ordering without its first key (the study), which would join the study.
+        stimuli = list(
+            study.stimuli.order_by("source_segment", "method", "pk").values_list(
+                "pk", "method", "source_segment"
+            )
+        )
+        questions = list(study.questions.order_by("order", "pk").values_list("audio", "points"))
         # One playlist at a time per study, so two starts cannot both take the least-rated clips.
-        study = Study.objects.select_for_update().get(pk=participant.study_id)
-        load = stimulus_load(study, now)
-        stimuli = list(study.stimuli.all())
+        Study.objects.select_for_update().filter(pk=study.pk).values_list("pk", flat=True).get()
+        load = stimulus_load(study, now, stimulus_ids=[pk for pk, _, _ in stimuli])
         candidates = [
-            Candidate(id=s.pk, method=s.method, segment=s.source_segment, count=load.get(s.pk, 0))
-            for s in stimuli
+            Candidate(id=pk, method=method, segment=segment, count=load[pk])
+            for pk, method, segment in stimuli
         ]
         rng = _rng_for(participant)
         picked = playlist_build(candidates, study.clips_per_participant, rng)
-        by_id = {s.pk: s for s in stimuli}
-        clips: list[tuple[Stimulus, int | None]] = [(by_id[c.id], None) for c in picked]
+        clips: list[tuple[int, int | None]] = [(c.id, None) for c in picked]
         used = {c.segment for c in picked}
-        spare = [s for s in stimuli if s.source_segment not in used] or stimuli
-        top = study.min_points
+        spare = [pk for pk, _, segment in stimuli if segment not in used] or [
+            pk for pk, _, _ in stimuli
+        ]
+        top = min((points for _, points in questions), default=5)
         for index in attention_positions(len(clips), study.attention_checks, rng):
             clips.insert(index, (rng.choice(spare), rng.randint(1, top)))
-        parts = _question_parts(study)
+        parts = _question_parts(questions)
         trials = []
         seq = 1
-        for position, (stimulus, expected) in enumerate(clips, start=1):
+        for position, (stimulus_id, expected) in enumerate(clips, start=1):
             for part, audio in enumerate(parts):
                 trials.append(
                     Trial(
@@ -250,15 +281,14 @@ def playlist_assign(*, participant: Participant, now=None) -> list[Trial]:
                         seq=seq,
                         position=position,
                         part=part,
-                        stimulus=stimulus,
+                        stimulus_id=stimulus_id,
                         muted=not audio,
                         is_attention=expected is not None,
                         expected_value=expected,
                     )
                 )
                 seq += 1
-        Trial.objects.bulk_create(trials)
-        return list(participant.trials.order_by("seq"))
+        return Trial.objects.bulk_create(trials)
 
 
 # ---------------------------------------------------------------- trials
@@ -288,19 +318,24 @@ def trial_show(*, trial: Trial) -> Trial:
     """Return the trial with the time it was first shown recorded (reloads keep the first)."""
     now = timezone.now()
     if trial.shown_at is None:
-        Trial.objects.filter(pk=trial.pk, shown_at__isnull=True).update(shown_at=now)
-        trial.refresh_from_db(fields=["shown_at"])
+        if Trial.objects.filter(pk=trial.pk, shown_at__isnull=True).update(shown_at=now):
+            trial.shown_at = now
+        else:
+            trial.refresh_from_db(fields=["shown_at"])  # another tab showed it first
     participant = trial.participant
     if fields := _lease_extend(participant, now):
         participant.save(update_fields=fields)
     return trial
 
 
-def trial_play_record(*, trial: Trial, play_seconds: float) -> Trial:
-    """Return the trial marked as played through; RatingRefused if the browser played too little."""
+def trial_play_record(*, participant: Participant, seq: int, play_seconds: float) -> Trial:
+    """Return the trial marked as played through; RatingRefused if the browser played too little.
+
+    Trial.DoesNotExist when the participant has no trial with this number.
+    """
     now = timezone.now()
     with transaction.atomic():
-        trial = _locked_trial(trial, with_clip=True)
+        trial = _locked_trial(participant, seq, with_clip=True)
         participant = trial.participant
         if participant.stage != Participant.Stage.TRIALS or trial.rated_at is not None:
             raise RatingRefused("this clip is no longer open", code="closed")
@@ -328,23 +363,40 @@ def trial_questions(trial: Trial) -> list[Question]:
     return list(trial.participant.study.questions.filter(audio=not trial.muted))
 
 
-def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
-    """Return the participant after rating a trial: on to the next, excluded or completed.
+class RatingOutcome(NamedTuple):
+    participant: Participant
+    # The participant's next clip; None when they are done, or unknown after a double submit.
+    next_seq: int | None
+
+
+def trial_rate(
+    *, participant: Participant, seq: int, values: Mapping[str, int | str]
+) -> RatingOutcome:
+    """Return the participant after rating a trial (on to the next, excluded or completed).
 
     RatingRefused when the clip was not played through, an answer is missing or out of range,
-    or the trial is not the participant's current one. Rating an already rated trial again is
-    answered with the participant unchanged (a double submit).
+    or the trial is not the participant's current one; Trial.DoesNotExist when they have no
+    trial with this number. Rating an already rated trial again is answered with the
+    participant unchanged (a double submit).
     """
     now = timezone.now()
     with transaction.atomic():
-        trial = _locked_trial(trial)
+        trial = _locked_trial(participant, seq)
         participant = trial.participant
         if trial.rated_at is not None:
-            return participant
+            return RatingOutcome(participant, None)
         if participant.stage != Participant.Stage.TRIALS:
             raise RatingRefused("this study is finished for you", code="closed")
-        # The current clip is the first unrated one: is there one before this?
-        if participant.trials.filter(rated_at__isnull=True, seq__lt=trial.seq).exists():
+        # The current clip is the first unrated one. One query says whether one comes before
+        # this, whether any is left after it, and which is next.
+        next_seq = (
+            participant.trials.filter(rated_at__isnull=True)
+            .exclude(pk=trial.pk)
+            .order_by("seq")
+            .values_list("seq", flat=True)
+            .first()
+        )
+        if next_seq is not None and next_seq < trial.seq:
             raise RatingRefused("this is not your current clip", code="not_current")
         if trial.played_at is None:
             raise RatingRefused(
@@ -394,11 +446,12 @@ def trial_rate(*, trial: Trial, values: Mapping[str, int | str]) -> Participant:
                 f"(excluded at {study.max_attention_failures})"
             )
             changed += ["status", "stage", "finished_at", "exclusion_reason"]
-        elif not participant.trials.filter(rated_at__isnull=True).exists():
+            next_seq = None
+        elif next_seq is None:
             participant.status = Participant.Status.COMPLETED
             participant.stage = Participant.Stage.DONE
             participant.finished_at = now
             changed += ["status", "stage", "finished_at"]
         if changed:
             participant.save(update_fields=changed)
-        return participant
+        return RatingOutcome(participant, next_seq)

@@ -30,7 +30,7 @@ def make_rater(name: str, project: AnnotationProject | None = None, *, staff: bo
 def put_segment(assignment, user, *, start, end, version=0, segment_id=None, **fields):
     """Return a segment written through segment_put (new when version is 0)."""
     return segment_put(
-        assignment=assignment,
+        assignment_id=assignment.pk,
         user=user,
         segment_id=segment_id or uuid.uuid4(),
         base_version=version,

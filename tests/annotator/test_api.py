@@ -165,6 +165,10 @@ def test_other_raters_assignments_answer_404(working_rater, demo_dir):
     response = _put(other, assignment, uuid.uuid4(), **_segment())
     assert response.status_code == 404
     assert response.json()["error"]["code"] == "not_found"
+    removed = other.delete(
+        f"/api/assignments/{assignment.pk}/segments/{uuid.uuid4()}?base_version=0"
+    )
+    assert removed.status_code == 404 and removed.json()["error"]["code"] == "not_found"
     assert not Segment.objects.exists()
 
 

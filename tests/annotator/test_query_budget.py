@@ -30,16 +30,16 @@ def autosave(working_rater):
     return assignment, put
 
 
-def test_a_new_segment_takes_eight_queries_and_an_edit_nine(
+def test_a_new_segment_takes_seven_queries_and_an_edit_eight(
     autosave, django_assert_max_num_queries
 ):
-    # session, user, assignment, BEGIN, the assignment locked, the segment and any overlap,
-    # the write, (an edit: its old keywords removed), COMMIT.
+    # session, user, BEGIN, the assignment found and locked with its project and take, the
+    # segment and any overlap, the write, (an edit: its old keywords removed), COMMIT.
     _, put = autosave
-    with django_assert_max_num_queries(8):
+    with django_assert_max_num_queries(7):
         created = put(0)
     assert created.status_code == 200, created.content
-    with django_assert_max_num_queries(9):
+    with django_assert_max_num_queries(8):
         edited = put(1, end=2.5)
     assert edited.status_code == 200 and edited.json()["version"] == 2
 

@@ -34,7 +34,7 @@ def test_a_new_segment_locks_only_the_assignment(two_raters):
     segment_id = uuid.uuid4()
     with transaction.atomic():
         segment = segment_put(
-            assignment=mine,
+            assignment_id=mine.pk,
             user=rater,
             segment_id=segment_id,
             base_version=0,
@@ -50,7 +50,7 @@ def test_an_edit_and_a_delete_lock_only_the_assignment_and_the_segment(two_rater
     segment = put_segment(mine, rater, start=1.0, end=2.0, level=3)
     with transaction.atomic():
         edited = segment_put(
-            assignment=mine,
+            assignment_id=mine.pk,
             user=rater,
             segment_id=segment.pk,
             base_version=segment.version,
@@ -58,7 +58,7 @@ def test_an_edit_and_a_delete_lock_only_the_assignment_and_the_segment(two_rater
         )
         assert rows_locked(mine, edited, project, mine.take, theirs) == {mine, edited}
     with transaction.atomic():
-        segment_delete(assignment=mine, user=rater, segment_id=segment.pk, base_version=2)
+        segment_delete(assignment_id=mine.pk, user=rater, segment_id=segment.pk, base_version=2)
         assert rows_locked(mine, segment, project, mine.take, theirs) == {mine, segment}
 
 

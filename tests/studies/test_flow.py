@@ -138,6 +138,27 @@ def test_a_reload_resumes_at_the_current_clip(study):
     assert page.context["trial"].pk == second.pk and b"Clip 2 of 5" in page.content
 
 
+def test_a_later_or_unknown_clip_takes_no_rating_and_leads_back_to_the_current_one(client, study):
+    participant = start(client, study)
+    to_trials(client, participant)
+    first, later = participant.trials.order_by("seq")[:2]
+    token = participant.token
+    here = reverse("studies:trial", args=[token, first.seq])
+    ahead = reverse("studies:trial", args=[token, later.seq])
+    # Even with the later clip played, its rating waits until the current one is rated.
+    played = client.post(
+        reverse("studies:trial_played", args=[token, later.seq]),
+        {"play_seconds": later.stimulus.duration},
+    )
+    assert played.status_code == 200
+    answers = {f"q_{q.key}": 3 for q in study.questions.all()}
+    assert client.post(ahead, answers)["Location"] == here
+    assert client.post(reverse("studies:trial", args=[token, 99]), answers)["Location"] == here
+    assert not Rating.objects.exists()
+    unknown = client.post(reverse("studies:trial_played", args=[token, 99]), {"play_seconds": 4.0})
+    assert unknown.status_code == 404 and unknown.json()["error"]["code"] == "not_found"
+
+
 def test_duplicate_prolific_ids_are_refused(study):
     first = Client()
     participant = start(first, study, pid="SAME")

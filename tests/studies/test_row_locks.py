@@ -30,19 +30,21 @@ def current(study):
 def test_a_playback_report_locks_the_participant_and_the_trial_only(current):
     participant, trial = current
     with transaction.atomic():
-        trial_play_record(trial=trial, play_seconds=trial.stimulus.duration)
+        trial_play_record(
+            participant=participant, seq=trial.seq, play_seconds=trial.stimulus.duration
+        )
         locked = rows_locked(participant, trial, participant.study, trial.stimulus)
     assert locked == {participant, trial}
 
 
 def test_a_rating_locks_the_participant_and_the_trial_only(current):
     participant, trial = current
-    trial_play_record(trial=trial, play_seconds=trial.stimulus.duration)
+    trial_play_record(participant=participant, seq=trial.seq, play_seconds=trial.stimulus.duration)
     values = {q.key: 4 for q in participant.study.questions.filter(audio=not trial.muted)}
     if trial.is_attention:
         values = dict.fromkeys(values, trial.expected_value)
     with transaction.atomic():
-        trial_rate(trial=trial, values=values)
+        trial_rate(participant=participant, seq=trial.seq, values=values)
         locked = rows_locked(participant, trial, participant.study, trial.stimulus)
     assert participant in locked and trial in locked
     assert participant.study not in locked and trial.stimulus not in locked
