@@ -375,6 +375,18 @@ def _busy() -> tuple[float, float]:
     return sum(values) - idle, sum(values)
 
 
+def _busy_by_window(start_at: float, seconds: float, out: list[float]) -> None:
+    """Append the box's busy share of each WINDOW_S of the run, as it ends."""
+    time.sleep(max(0.0, start_at - time.time()))
+    before = _busy()
+    for index in range(1, math.ceil(seconds / WINDOW_S) + 1):
+        time.sleep(max(0.0, start_at + index * WINDOW_S - time.time()))
+        after = _busy()
+        ticks = after[1] - before[1]
+        out.append((after[0] - before[0]) / ticks if ticks else 0.0)
+        before = after
+
+
 def run(database: str, args) -> dict:
     """Return the measurements of one run on one database."""
     var = tempfile.mkdtemp(prefix="gesturelab-load-")
@@ -411,9 +423,15 @@ def run(database: str, args) -> dict:
         load_before = os.getloadavg()
         busy_before, cpu_before = _busy(), _cpu_seconds(server.pid)
         jobs = [(port, a, p, start_at, args.seconds, args.puts) for a, p in groups if a or p]
+        busy_windows: list[float] = []
+        sampler = threading.Thread(
+            target=_busy_by_window, args=(start_at, args.seconds, busy_windows), daemon=True
+        )
+        sampler.start()
         with multiprocessing.get_context("fork").Pool(len(jobs)) as pool:
             results = pool.starmap(_client_process, jobs)
         busy_after, cpu_after = _busy(), _cpu_seconds(server.pid)
+        sampler.join()
         load_after = os.getloadavg()
     finally:
         stop_server(server)
@@ -429,6 +447,7 @@ def run(database: str, args) -> dict:
         "server_cpu_s": cpu_after[0] - cpu_before[0],
         "postgres_cpu_s": cpu_after[1] - cpu_before[1],
         "box_busy": (busy_after[0] - busy_before[0]) / ticks if ticks else 0.0,
+        "busy_windows": busy_windows,
         "load": (load_before, load_after),
         "setup_s": setup_s,
     }
@@ -451,7 +470,7 @@ def _p95_windows(log: list, start_at: float, seconds: float) -> list[str]:
     for index in range(math.ceil(seconds / WINDOW_S)):
         ms = sorted(windows.get(index, []))
         begin = index * WINDOW_S
-        labels.append(f"{begin:g}–{begin + WINDOW_S:g} s {_quantile(ms, 0.95):.0f} ms;")
+        labels.append(f"{begin:g}–{begin + WINDOW_S:g} s {_quantile(ms, 0.95):.0f} ms")
     return labels
 
 
@@ -480,8 +499,11 @@ def report(result: dict, args) -> bool:
             f" {errors:6d} {conflicts:4d}"
         )
     log = result["log"]
-    print(f"  p95 by {WINDOW_S:g} s of the run (people arrive in the first {ARRIVALS_S:g} s):")
-    print("   " + "".join(f" {label}" for label in _p95_windows(log, result["start_at"], seconds)))
+    print(f"  by {WINDOW_S:g} s of the run (people arrive in the first {ARRIVALS_S:g} s):")
+    windows = _p95_windows(log, result["start_at"], seconds)
+    busy = [f"{100 * share:.0f}%" for share in result["busy_windows"]]
+    print("    p95 " + "; ".join(windows))
+    print("    box busy " + "; ".join(busy))
     ms = sorted(1000 * e[2] for e in log if e[1])
     errors = [e for e in log if e[1] == 0 or (e[1] >= 400 and e[1] != 409)]
     for entry in [*errors[:5], *[e for e in log if e[1] == 409][:3]]:

@@ -102,32 +102,41 @@ def participant_start(
     """Return a new participant of an open study; DuplicateParticipant for a known external id."""
     external_id = external_id.strip()[:200]
     now = timezone.now()
-    with transaction.atomic():
-        study = Study.objects.select_for_update().get(pk=study.pk)
-        if study.status != Study.Status.OPEN:
-            raise StudyNotOpen(f"study {study.slug} is {study.get_status_display().lower()}")
-        if not study.stimuli.exists():
-            raise StudyNotOpen(f"study {study.slug} has no clips")
-        if external_id:
-            existing = Participant.objects.filter(study=study, external_id=external_id).first()
-            if existing is not None:
+    try:
+        with transaction.atomic():
+            # Under the study's lock: a study being closed takes no one after its close commits.
+            study = Study.objects.select_for_update().get(pk=study.pk)
+            if study.status != Study.Status.OPEN:
+                raise StudyNotOpen(f"study {study.slug} is {study.get_status_display().lower()}")
+            if not study.stimuli.exists():
+                raise StudyNotOpen(f"study {study.slug} has no clips")
+            if external_id and (existing := _participant_with(study, external_id)) is not None:
                 raise DuplicateParticipant(existing)
-        participant = Participant(
-            study=study,
-            external_id=external_id,
-            external_study_id=external_study_id.strip()[:200],
-            external_session_id=external_session_id.strip()[:200],
-            user_agent=user_agent[:300],
-        )
-        _lease(participant, now)
-        try:
-            with transaction.atomic():
-                participant.save()
-        except IntegrityError:
-            raise DuplicateParticipant(
-                Participant.objects.get(study=study, external_id=external_id)
-            ) from None
-        return participant
+            participant = Participant(
+                study=study,
+                external_id=external_id,
+                external_study_id=external_study_id.strip()[:200],
+                external_session_id=external_session_id.strip()[:200],
+                user_agent=user_agent[:300],
+            )
+            _lease(participant, now)
+            participant.save()
+            return participant
+    except IntegrityError:
+        # The unique (study, external id) caught what the check above could not see: a start
+        # committed in between (SQLite and PostgreSQL both serialise starts, so only by hand).
+        existing = _participant_with(study, external_id) if external_id else None
+        if existing is None:
+            raise
+        raise DuplicateParticipant(existing) from None
+
+
+def _participant_with(study: Study, external_id: str) -> Participant | None:
+    # get(), not first(): first() sorts by the default ordering, which joins the study.
+    try:
+        return Participant.objects.get(study=study, external_id=external_id)
+    except Participant.DoesNotExist:
+        return None
 
 
 def participant_consent(*, participant: Participant, agree: bool) -> Participant:

@@ -10,8 +10,9 @@ from django.test import Client
 from django.urls import reverse
 from django.utils import timezone
 
+from studies import participation
 from studies.models import Participant, Rating, Study, Trial
-from studies.participation import stimulus_load
+from studies.participation import DuplicateParticipant, participant_start, stimulus_load
 from tests.studies.factories import make_study, play_and_rate, start, to_trials
 
 pytestmark = pytest.mark.django_db
@@ -175,6 +176,25 @@ def test_duplicate_prolific_ids_are_refused(study):
     assert anonymous.get(link)["Location"] == anonymous.get(link)["Location"]
     Client().get(reverse("studies:start", args=[study.slug]))
     assert Participant.objects.filter(study=study, external_id="").count() == 2
+
+
+def test_a_start_that_slips_past_the_duplicate_check_is_still_refused(study, monkeypatch):
+    first = participant_start(study=study, external_id="RACE")
+    # As if the other start committed just after this one looked: the unique constraint
+    # refuses the second row, and the answer is the same as the check's.
+    looked = []
+
+    def not_seen_the_first_time(study, external_id):
+        looked.append(external_id)
+        if len(looked) == 1:
+            return None
+        return Participant.objects.get(study=study, external_id=external_id)
+
+    monkeypatch.setattr(participation, "_participant_with", not_seen_the_first_time)
+    with pytest.raises(DuplicateParticipant) as refused:
+        participant_start(study=study, external_id="RACE")
+    assert refused.value.participant == first and looked == ["RACE", "RACE"]
+    assert Participant.objects.filter(study=study).count() == 1
 
 
 def test_a_closed_or_draft_study_takes_no_one(client, study, label_project):
