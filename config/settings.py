@@ -76,6 +76,7 @@ MIDDLEWARE = [
     "django.contrib.messages.middleware.MessageMiddleware",
     "django.middleware.clickjacking.XFrameOptionsMiddleware",
     "csp.middleware.CSPMiddleware",
+    "config.envelope.ApiEnvelopeMiddleware",
     "config.busy.DatabaseBusyMiddleware",
 ]
 
