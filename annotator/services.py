@@ -18,7 +18,15 @@ from django.core.files.base import ContentFile
 from django.db import IntegrityError, transaction
 from django.utils import timezone
 
-from annotator.models import AnnotationProject, ImportJob, ProjectTake, Take, TakeFile, Word
+from annotator.models import (
+    AnnotationProject,
+    ImportJob,
+    ProjectTake,
+    Take,
+    TakeFile,
+    Word,
+    take_upload_path,
+)
 from annotator.take_sources import (
     MEDIA_KINDS,
     PreparedTake,
@@ -107,6 +115,7 @@ def take_import(*, prepared: PreparedTake, project: AnnotationProject | None) ->
                 content_hash=prepared.content_hash,
                 warnings=prepared.warnings,
             )
+            _take_folder_clear(take)
             for kind, path in sorted(prepared.source.files.items()):
                 with open(path, "rb") as handle:
                     stored.append(
@@ -149,6 +158,33 @@ def take_import(*, prepared: PreparedTake, project: AnnotationProject | None) ->
         message=f"{take.duration:.1f} s, {len(prepared.words)} words, {take.joint_count} joints",
         warnings=list(prepared.warnings),
     )
+
+
+def _take_folder_clear(take: Take) -> list[str]:
+    """Return the names of leftover files removed from a new take's storage folder."""
+    # A worker killed while storing a take leaves its files behind (storage is not
+    # transactional; its rows were rolled back). The stem is ours now that this transaction
+    # holds the new Take row, so whatever is in the folder belongs to no stored take; left
+    # there, the files would make every name of this import get a random suffix.
+    storage = TakeFile._meta.get_field("file").storage
+    folder = take_upload_path(TakeFile(take=take), "").rstrip("/")
+    if not storage.exists(folder):
+        return []
+    _, names = storage.listdir(folder)
+    referenced = set(
+        TakeFile.objects.filter(file__startswith=f"{folder}/").values_list("file", flat=True)
+    )
+    removed = []
+    for name in names:
+        path = f"{folder}/{name}"
+        if path not in referenced:
+            storage.delete(path)
+            removed.append(name)
+    if removed:
+        logger.warning(
+            "take %s: removed %d files an interrupted import left", take.stem, len(removed)
+        )
+    return removed
 
 
 def _take_file_store(

@@ -18,7 +18,7 @@ from django.core.management import call_command
 from django.urls import reverse
 from django.utils import timezone
 
-from annotator.models import ImportJob, ProjectTake, Take
+from annotator.models import ImportJob, ProjectTake, Take, TakeFile
 from annotator.services import (
     MAX_IMPORT_RESUMES,
     import_job_create,
@@ -246,6 +246,11 @@ def test_a_killed_worker_s_import_is_finished_by_the_next_worker_each_take_once(
     assert {row["status"] for row in job.report} <= {"imported", "unchanged"}
     assert sorted(Take.objects.values_list("stem", flat=True)) == sorted(stems)
     assert ProjectTake.objects.filter(project=project).count() == len(stems)
+    # Whatever the killed worker had stored of the take it was writing is gone or reused: every
+    # file under the takes' folder is one a take refers to.
+    media = Path(django_settings.MEDIA_ROOT)
+    on_disk = {str(p.relative_to(media)) for p in (media / "takes").rglob("*") if p.is_file()}
+    assert on_disk == set(TakeFile.objects.values_list("file", flat=True))
     (stop,) = job.interruptions
     assert stop["attempt"] == 1 and stop["done"] == killed_after and "resumed_at" in stop
     rows = {row.status: row for row in DBTaskResult.objects.all()}

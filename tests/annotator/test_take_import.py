@@ -146,6 +146,29 @@ def test_failure_during_the_write_leaves_no_rows_and_no_files(demo_dir, monkeypa
     assert not media.exists() or not any(media.iterdir())
 
 
+def test_files_a_killed_import_left_are_replaced_not_kept_beside_suffixed_copies(
+    demo_dir, settings, caplog
+):
+    # What a worker SIGKILLed while storing the take leaves: some of its files, no rows.
+    source = takes_discover(demo_dir)[0]
+    folder = Path(settings.MEDIA_ROOT) / "takes" / source.stem
+    folder.mkdir(parents=True)
+    bvh = source.files["bvh"]
+    (folder / bvh.name).write_bytes(b"half a file")
+    (folder / f"{source.stem}.playback.f32").write_bytes(b"stale")
+    outcome = take_import(prepared=take_prepare(source), project=None)
+    assert outcome.status == "imported"
+    take = Take.objects.get(stem=source.stem)
+    stored = dict(take.files.values_list("kind", "file"))
+    # The plain names (no random suffix), and every file in the folder is one of the take's.
+    assert stored["bvh"] == f"takes/{source.stem}/{bvh.name}"
+    assert (folder / bvh.name).read_bytes() == bvh.read_bytes()
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        Path(name).name for name in stored.values()
+    )
+    assert "removed 2 files an interrupted import left" in caplog.text
+
+
 def test_modalities_differing_by_more_than_a_second_warn_and_use_the_shortest(demo_dir):
     stem = _stems(demo_dir)[0]
     wav = demo_dir / f"{stem}.wav"
