@@ -123,8 +123,8 @@ def participant_start(
             participant.save()
             return participant
     except IntegrityError:
-        # The unique (study, external id) caught what the check above could not see: a start
-        # committed in between (SQLite and PostgreSQL both serialise starts, so only by hand).
+        # The unique (study, external id) caught what the check above could not see. Starts are
+        # serialised by the study's lock, so this is a safety net (a row written by hand, say).
         existing = _participant_with(study, external_id) if external_id else None
         if existing is None:
             raise
@@ -373,6 +373,8 @@ def trial_questions(trial: Trial) -> list[Question]:
 
 
 class RatingOutcome(NamedTuple):
+    """What a rating leads to: the participant as saved, and the number of their next clip."""
+
     participant: Participant
     # The participant's next clip; None when they are done, or unknown after a double submit.
     next_seq: int | None
@@ -381,7 +383,8 @@ class RatingOutcome(NamedTuple):
 def trial_rate(
     *, participant: Participant, seq: int, values: Mapping[str, int | str]
 ) -> RatingOutcome:
-    """Return the participant after rating a trial (on to the next, excluded or completed).
+    """Return the participant after rating a trial (on to the next, excluded or completed) and
+    the number of their next clip.
 
     RatingRefused when the clip was not played through, an answer is missing or out of range,
     or the trial is not the participant's current one; Trial.DoesNotExist when they have no
