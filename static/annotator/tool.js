@@ -116,6 +116,15 @@ async function main() {
     h("strong", "", take.stem),
     h("span", "muted", ` · ${project.name}${readOnly ? " · read-only" : ""}`),
   );
+  if (detail.purpose === "qualification") {
+    // Raters should know which takes are checked against a reference before real work.
+    const practice = h("span", "practice-badge", "Practice take");
+    practice.id = "practice-badge";
+    practice.title =
+      "This take has a reference annotation: your segments are compared with it " +
+      "before you are given takes to annotate for real.";
+    ui.title.append(practice);
+  }
 
   // --- media -------------------------------------------------------------------------------
   const [source, peaks] = await Promise.all([

@@ -316,6 +316,24 @@ def test_two_tabs_on_one_segment_the_stale_tab_is_told_and_nothing_is_lost(live_
     assert Segment.objects.filter(assignment=assignment).count() == 1
 
 
+def test_a_practice_take_says_so_and_a_real_one_does_not(live_server, page, demo):
+    log_in(page, live_server, demo)
+    assignment = open_tool(page, live_server)
+    for purpose in (Assignment.Purpose.WORK, Assignment.Purpose.QUALIFICATION):
+        Assignment.objects.filter(pk=assignment.pk).update(purpose=purpose)
+        page.reload()
+        wait_ready(page)
+        expect(page.locator(".tool-title strong")).to_have_text(assignment.take.stem)
+        if purpose == Assignment.Purpose.WORK:
+            expect(page.locator("#practice-badge")).to_have_count(0)
+    badge = page.locator("#practice-badge")
+    expect(badge).to_have_text("Practice take")
+    assert "compared with it" in badge.get_attribute("title")
+    # On the bar, beside the take's name, not cut off by it.
+    box, bar = badge.bounding_box(), page.locator(".tool-bar").bounding_box()
+    assert box["width"] > 40 and box["x"] + box["width"] <= bar["x"] + bar["width"]
+
+
 def test_help_overlay_lists_every_key_of_the_key_map(live_server, page, demo):
     log_in(page, live_server, demo)
     open_tool(page, live_server)
