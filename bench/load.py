@@ -375,6 +375,15 @@ def _busy() -> tuple[float, float]:
     return sum(values) - idle, sum(values)
 
 
+def _box_speed() -> float:
+    """Return the CPU seconds a fixed pure-Python loop takes now (the box's own speed drifts)."""
+    began = time.process_time()
+    total = 0
+    for i in range(5_000_000):
+        total += i * i % 7
+    return time.process_time() - began
+
+
 def _busy_by_window(start_at: float, seconds: float, out: list[float]) -> None:
     """Append the box's busy share of each WINDOW_S of the run, as it ends."""
     time.sleep(max(0.0, start_at - time.time()))
@@ -419,6 +428,7 @@ def run(database: str, args) -> dict:
             groups[i % args.clients][0].append((account, spread.random()))
         for i in range(args.participants):
             groups[i % args.clients][1].append((i, spread.random()))
+        speed_before = _box_speed()
         start_at = time.time() + 1.0
         load_before = os.getloadavg()
         busy_before, cpu_before = _busy(), _cpu_seconds(server.pid)
@@ -432,6 +442,7 @@ def run(database: str, args) -> dict:
             results = pool.starmap(_client_process, jobs)
         busy_after, cpu_after = _busy(), _cpu_seconds(server.pid)
         sampler.join()
+        speed_after = _box_speed()
         load_after = os.getloadavg()
     finally:
         stop_server(server)
@@ -448,6 +459,7 @@ def run(database: str, args) -> dict:
         "postgres_cpu_s": cpu_after[1] - cpu_before[1],
         "box_busy": (busy_after[0] - busy_before[0]) / ticks if ticks else 0.0,
         "busy_windows": busy_windows,
+        "box_speed": (speed_before, speed_after),
         "load": (load_before, load_after),
         "setup_s": setup_s,
     }
@@ -520,6 +532,11 @@ def report(result: dict, args) -> bool:
         f" ({1000 * result['server_cpu_s'] / max(1, len(log)):.1f} ms a request){database_cpu},"
         f" clients {result['client_cpu_s']:.1f} s; load average {before1:.2f} → {after1:.2f};"
         f" setup {result['setup_s']:.0f} s"
+    )
+    before, after = result["box_speed"]
+    print(
+        f"  box speed: a fixed Python loop took {before:.2f} s before the run and {after:.2f} s"
+        f" after (longer when the host is loaded: compare runs by it)"
     )
     # Clients wait for each answer, so a slow server also lowers the rate it is asked for.
     puts = sum(1 for e in log if e[0] == SEGMENT_PUT) / seconds
