@@ -294,15 +294,13 @@ def _segment_out(segment: Segment) -> dict:
 
 def _assignment_for(request: HttpRequest, assignment_id: int) -> Assignment:
     """Return an assignment the user may read: their own, or any for staff (404 otherwise)."""
-    assignment = selectors.assignment_visible_to(request.user, assignment_id)
-    if assignment is None:
-        raise Http404("no such assignment")
-    return assignment
+    with _visible_or_404():
+        return selectors.assignments_visible_to(request.user).get(pk=assignment_id)
 
 
 @contextmanager
 def _visible_or_404() -> Iterator[None]:
-    """Answer 404 for an assignment the user may not see, as _assignment_for does."""
+    """Answer 404 for an assignment the user may not see (the lookup raised DoesNotExist)."""
     try:
         yield
     except Assignment.DoesNotExist:

@@ -160,8 +160,8 @@ def take_import(*, prepared: PreparedTake, project: AnnotationProject | None) ->
     )
 
 
-def _take_folder_clear(take: Take) -> list[str]:
-    """Return the names of leftover files removed from a new take's storage folder."""
+def _take_folder_clear(take: Take) -> None:
+    """Remove the leftover files from a new take's storage folder (logged as a warning)."""
     # A worker killed while storing a take leaves its files behind (storage is not
     # transactional; its rows were rolled back). The stem is ours now that this transaction
     # holds the new Take row, so whatever is in the folder belongs to no stored take; left
@@ -169,7 +169,7 @@ def _take_folder_clear(take: Take) -> list[str]:
     storage = TakeFile._meta.get_field("file").storage
     folder = take_upload_path(TakeFile(take=take), "").rstrip("/")
     if not storage.exists(folder):
-        return []
+        return
     _, names = storage.listdir(folder)
     referenced = set(
         TakeFile.objects.filter(file__startswith=f"{folder}/").values_list("file", flat=True)
@@ -184,7 +184,6 @@ def _take_folder_clear(take: Take) -> list[str]:
         logger.warning(
             "take %s: removed %d files an interrupted import left", take.stem, len(removed)
         )
-    return removed
 
 
 def _take_file_store(

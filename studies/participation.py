@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 from django.core.exceptions import ValidationError
 from django.db import IntegrityError, transaction
-from django.db.models import Count, Q
+from django.db.models import Count, Q, QuerySet
 from django.utils import timezone
 
 from annotator.leases import lease_renewal_due
@@ -303,24 +303,19 @@ def playlist_assign(*, participant: Participant, now=None) -> list[Trial]:
 # ---------------------------------------------------------------- trials
 
 
+def _open_trials(participant: Participant) -> QuerySet[Trial]:
+    # The trials not rated yet, in playing order: the first is the current one.
+    return participant.trials.filter(rated_at__isnull=True).order_by("seq")
+
+
 def participant_current_trial(participant: Participant) -> Trial | None:
     """Return the first trial the participant has not rated yet (None when all are rated)."""
-    return (
-        participant.trials.filter(rated_at__isnull=True)
-        .select_related("stimulus")
-        .order_by("seq")
-        .first()
-    )
+    return _open_trials(participant).select_related("stimulus").first()
 
 
 def participant_current_seq(participant: Participant) -> int | None:
     """Return the number of the participant's current trial (None when all are rated)."""
-    return (
-        participant.trials.filter(rated_at__isnull=True)
-        .order_by("seq")
-        .values_list("seq", flat=True)
-        .first()
-    )
+    return _open_trials(participant).values_list("seq", flat=True).first()
 
 
 def trial_show(*, trial: Trial) -> Trial:
@@ -402,11 +397,7 @@ def trial_rate(
         # The current clip is the first unrated one. One query says whether one comes before
         # this, whether any is left after it, and which is next.
         next_seq = (
-            participant.trials.filter(rated_at__isnull=True)
-            .exclude(pk=trial.pk)
-            .order_by("seq")
-            .values_list("seq", flat=True)
-            .first()
+            _open_trials(participant).exclude(pk=trial.pk).values_list("seq", flat=True).first()
         )
         if next_seq is not None and next_seq < trial.seq:
             raise RatingRefused("this is not your current clip", code="not_current")
