@@ -33,6 +33,21 @@ def svg_document(width: int, height: int, body: list[str], label: str) -> str:
     )
 
 
+def svg_legend(
+    entries: Sequence[tuple[str, str]], *, x: float, y: float, row_height: int = 16
+) -> list[str]:
+    """Return SVG elements of a legend: one colour swatch and label per (label, colour) entry."""
+    body = [f'<g class="legend" transform="translate({x:.1f} {y:.1f})">']
+    for i, (label, colour) in enumerate(entries):
+        top = i * row_height
+        body.append(
+            f'<rect x="0" y="{top}" width="10" height="10" fill="{escape(colour)}"/>'
+            f'<text x="14" y="{top + 9}" font-size="11">{escape(label)}</text>'
+        )
+    body.append("</g>")
+    return body
+
+
 def rater_bars(rows: Sequence[dict], *, threshold: float, width: int = 640) -> str:
     """Return horizontal bars of each rater's κ against the others (flagged ones in red)."""
     bar, gap, left = 18, 8, 150
