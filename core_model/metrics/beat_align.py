@@ -1,11 +1,14 @@
 """BeatAlign: how close motion beats (joint-speed minima) fall to audio beats (speech onsets).
 
-    BeatAlign = (1 / |B_a|) * sum over audio beats b of exp(-d(b)^2 / (2 sigma^2)),
+    BeatAlign = (1 / |B_m|) * sum over motion beats m of exp(-d(m)^2 / (2 sigma^2)),
 
-d(b) the distance in seconds from b to the nearest motion beat, sigma = 0.3 s. Audio beats are
-onsets backtracked to the preceding RMS minimum (core_model.metrics.onsets), motion beats the
-strict local minima (scipy argrelextrema, order 2) of joint speed. The default is the correct
-computation; ``compat="beat2022"`` reproduces the BEAT reference code, quirks included
+d(m) the distance in seconds from m to the nearest audio beat, sigma = 0.3 s: AIST++'s Beat
+Align Score, the definition the BEAT paper cites (``over="motion"``, the default).
+``over="audio"`` averages over the audio beats instead, d(b) to the nearest motion beat: what
+the BEAT reference code computes; it rewards jittery motion (many speed minima put one near
+every audio beat). Audio beats are onsets backtracked to the preceding RMS minimum
+(core_model.metrics.onsets), motion beats the strict local minima (scipy argrelextrema, order 2)
+of joint speed. ``compat="beat2022"`` reproduces the BEAT reference code, quirks included
 (docs/metrics.md lists them), to compare with published numbers.
 """
 
@@ -37,16 +40,25 @@ def beat_align(
     fps: float,
     *,
     sigma: float = SIGMA_S,
+    over: Literal["motion", "audio"] | None = None,
     compat: Literal["beat2022"] | None = None,
     t_start: float | None = None,
     t_end: float | None = None,
 ) -> float:
-    """Return the BeatAlign score in [0, 1] (NaN when the audio has no beat in the window)."""
+    """Return the BeatAlign score in [0, 1] (NaN when the audio has no beat in the window).
+
+    ``over`` names the beats averaged: the motion beats by default (the cited definition), the
+    audio beats with ``over="audio"`` and under ``compat="beat2022"`` (which allows no other).
+    The window [t_start, t_end] (default: the overlap of audio and motion) restricts the
+    averaged beats; every beat of the other kind stays a candidate for the nearest one. No audio
+    beat in the window gives NaN (nothing to align to); no motion beat gives 0 (a frozen pose).
+    """
     if not np.isfinite(sigma) or sigma <= 0:
         raise ValueError(f"sigma must be positive, got {sigma!r}")
     if not np.isfinite(fps) or fps <= 0:
         raise ValueError(f"fps must be positive, got {fps!r}")
     if compat is None:
+        over = _check_over("motion" if over is None else over)
         signal = onsets.to_mono(audio)
         beats_audio = _audio_beats(signal, _check_sr(sr))
         frames = _motion_frames(motion)
@@ -54,9 +66,18 @@ def beat_align(
         duration = min(signal.shape[0] / sr, frames.shape[0] / fps)
         start = 0.0 if t_start is None else float(t_start)
         end = duration if t_end is None else min(float(t_end), duration)
-        # Every motion beat stays a candidate: one just outside the window may be the nearest.
-        beats_audio = beats_audio[(beats_audio >= start) & (beats_audio <= end)]
+        audio_in_window = beats_audio[(beats_audio >= start) & (beats_audio <= end)]
+        if audio_in_window.size == 0:
+            return float("nan")
+        # A beat just outside the window may be the nearest one: candidates are not cut.
+        if over == "audio":
+            beats_audio = audio_in_window
+        else:
+            beats_motion = beats_motion[(beats_motion >= start) & (beats_motion <= end)]
     elif compat == "beat2022":
+        if over not in (None, "audio"):
+            raise ValueError(f"compat='beat2022' averages over audio beats, got over={over!r}")
+        over = "audio"
         start_s, end_s = BEAT2022_WINDOW_S
         if t_start is not None or t_end is not None:
             start_s = start_s if t_start is None else int(t_start)
@@ -65,24 +86,48 @@ def beat_align(
         beats_motion = _beat2022_motion_beats(motion, fps, start_s, end_s)
     else:
         raise ValueError(f"compat must be None or 'beat2022', got {compat!r}")
-    return alignment_score(beats_audio, beats_motion, sigma=sigma)
+    return alignment_score(beats_audio, beats_motion, sigma=sigma, over=over)
 
 
-def alignment_score(audio_times: np.ndarray, motion_times: np.ndarray, *, sigma: float) -> float:
-    """Return the mean over audio beats of exp(-d^2 / 2 sigma^2), d to the nearest motion beat."""
-    audio_times = np.asarray(audio_times, dtype=np.float64)
+def alignment_score(
+    audio_times: ArrayLike,
+    motion_times: ArrayLike,
+    *,
+    sigma: float,
+    over: Literal["motion", "audio"] = "motion",
+) -> float:
+    """Return the mean over the ``over`` beats of exp(-d^2 / 2 sigma^2), d to the nearest other.
+
+    NaN without audio beats (nothing to align to), 0 with audio beats but no motion beat.
+    """
+    over = _check_over(over)
+    audio_times = np.asarray(audio_times, dtype=np.float64).reshape(-1)
+    motion_times = np.asarray(motion_times, dtype=np.float64).reshape(-1)
     if audio_times.size == 0:
         return float("nan")
-    motion_times = np.sort(np.asarray(motion_times, dtype=np.float64))
     if motion_times.size == 0:
         return 0.0
-    after = np.searchsorted(motion_times, audio_times)
-    last = motion_times.size - 1
-    nearest = np.minimum(
-        np.abs(audio_times - motion_times[np.clip(after - 1, 0, last)]),
-        np.abs(audio_times - motion_times[np.clip(after, 0, last)]),
+    averaged, candidates = (
+        (motion_times, audio_times) if over == "motion" else (audio_times, motion_times)
     )
+    nearest = _nearest_distance(averaged, np.sort(candidates))
     return float(np.exp(-(nearest**2) / (2.0 * sigma**2)).mean())
+
+
+def _nearest_distance(points: np.ndarray, sorted_candidates: np.ndarray) -> np.ndarray:
+    """Return, per point, the distance to the nearest of the (non-empty, sorted) candidates."""
+    after = np.searchsorted(sorted_candidates, points)
+    last = sorted_candidates.size - 1
+    return np.minimum(
+        np.abs(points - sorted_candidates[np.clip(after - 1, 0, last)]),
+        np.abs(points - sorted_candidates[np.clip(after, 0, last)]),
+    )
+
+
+def _check_over(over: str) -> str:
+    if over not in ("motion", "audio"):
+        raise ValueError(f"over must be 'motion' or 'audio', got {over!r}")
+    return over
 
 
 def audio_beats(audio: ArrayLike, sr: int) -> np.ndarray:

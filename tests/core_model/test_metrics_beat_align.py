@@ -1,4 +1,4 @@
-"""BeatAlign: the score, audio beats on click tracks, motion beats, beat2022 quirks, librosa."""
+"""BeatAlign: both directions, click-track audio beats, motion beats, windows, beat2022, librosa."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from core_model.metrics import alignment_score, audio_beats, beat_align, motion_beats, onsets
 
@@ -47,23 +49,154 @@ BEAT_FRAMES = [25 * j for j in range(1, 12)]
 BEAT_TIMES = np.array(BEAT_FRAMES) * HOP / SR
 
 
+def loop_alignment(audio_times, motion_times, sigma, over):
+    """Return the mean over the ``over`` beats of the Gaussian of the nearest other's distance."""
+    if len(audio_times) == 0:
+        return math.nan
+    if len(motion_times) == 0:
+        return 0.0
+    averaged, candidates = (
+        (motion_times, audio_times) if over == "motion" else (audio_times, motion_times)
+    )
+    total = 0.0
+    for m in averaged:
+        nearest = min(abs(m - c) for c in candidates)
+        total += math.exp(-(nearest**2) / (2 * sigma**2))
+    return total / len(averaged)
+
+
 def test_alignment_score_formula():
-    assert alignment_score(np.array([1.0, 2.0]), np.array([1.0, 2.0]), sigma=SIGMA) == 1.0
-    d = 0.2
-    expected = math.exp(-(d**2) / (2 * SIGMA**2))
-    assert alignment_score(np.array([1.0]), np.array([1.0 + d]), sigma=SIGMA) == pytest.approx(
-        expected
+    for over in ("motion", "audio"):
+        assert alignment_score([1.0, 2.0], [1.0, 2.0], sigma=SIGMA, over=over) == 1.0
+        d = 0.2
+        expected = math.exp(-(d**2) / (2 * SIGMA**2))
+        assert alignment_score([1.0], [1.0 + d], sigma=SIGMA, over=over) == pytest.approx(expected)
+        assert alignment_score([5.0], [1.0], sigma=0.1, over=over) == pytest.approx(
+            math.exp(-16 / 0.02)
+        )
+        assert alignment_score([1.0, 2.0], [], sigma=SIGMA, over=over) == 0.0  # frozen pose
+        assert math.isnan(alignment_score([], [1.0], sigma=SIGMA, over=over))  # nothing to align to
+        assert math.isnan(alignment_score([], [], sigma=SIGMA, over=over))
+    # Over audio beats: for 1 and 3 the nearest motion beats are 1.1 and 2.95, either side.
+    audio, motion = [1.0, 3.0], [0.0, 1.1, 2.95, 9.0]
+    gauss = [math.exp(-(x**2) / (2 * SIGMA**2)) for x in (0.1, 0.05, 1.0, 6.0)]
+    assert alignment_score(audio, motion, sigma=SIGMA, over="audio") == pytest.approx(
+        (gauss[0] + gauss[1]) / 2
     )
-    # The nearest motion beat counts, whichever side it is on.
-    score = alignment_score(np.array([1.0, 3.0]), np.array([0.0, 1.1, 2.95, 9.0]), sigma=SIGMA)
-    assert score == pytest.approx(
-        (math.exp(-(0.1**2) / (2 * SIGMA**2)) + math.exp(-(0.05**2) / (2 * SIGMA**2))) / 2
+    # Over motion beats (the default): 0 -> 1 (d 1), 1.1 -> 1, 2.95 -> 3, 9 -> 3 (d 6).
+    expected_motion = sum(gauss) / 4
+    assert alignment_score(audio, motion, sigma=SIGMA, over="motion") == pytest.approx(
+        expected_motion
     )
-    assert alignment_score(np.array([5.0]), np.array([1.0]), sigma=0.1) == pytest.approx(
-        math.exp(-16 / 0.02)
+    assert alignment_score(audio, motion, sigma=SIGMA) == pytest.approx(expected_motion)
+
+
+def gauss_of_exponential(rate, sigma=SIGMA):
+    """E[exp(-d^2 / 2 sigma^2)] for d ~ Exponential(rate), in closed form.
+
+    The distance from a point to the nearest event of an independent Poisson process of rate
+    lambda (both sides) is Exponential(2 lambda); completing the square in the integral gives
+    rate * sigma * sqrt(pi / 2) * exp(rate^2 sigma^2 / 2) * erfc(rate sigma / sqrt 2).
+    """
+    x = rate * sigma
+    return x * math.sqrt(math.pi / 2) * math.exp(x * x / 2) * math.erfc(x / math.sqrt(2))
+
+
+def test_the_issue_numbers_are_independent_beats_at_4_and_2_per_second():
+    # Unaligned beats, 4 audio beats/s and 2 motion beats/s: over audio beats the distance is to
+    # a 2/s process (Exp(4)), over motion beats to a 4/s process (Exp(8)).
+    over_audio, over_motion = gauss_of_exponential(4.0), gauss_of_exponential(8.0)
+    assert over_audio == pytest.approx(0.71109, abs=1e-5)
+    assert over_motion == pytest.approx(0.87852, abs=1e-5)
+    rng = np.random.default_rng(14)
+    seconds = 2000.0
+    audio = np.sort(rng.uniform(0, seconds, int(4 * seconds)))
+    motion = np.sort(rng.uniform(0, seconds, int(2 * seconds)))
+    # This sample: 0.7075 over audio beats, 0.8732 over motion beats.
+    assert alignment_score(audio, motion, sigma=SIGMA, over="audio") == pytest.approx(
+        over_audio, abs=0.01
     )
-    assert alignment_score(np.array([1.0, 2.0]), np.array([]), sigma=SIGMA) == 0.0
-    assert math.isnan(alignment_score(np.array([]), np.array([1.0]), sigma=SIGMA))
+    assert alignment_score(audio, motion, sigma=SIGMA, over="motion") == pytest.approx(
+        over_motion, abs=0.01
+    )
+    # The reverse rates (2 audio/s, 4 motion/s) swap the two.
+    assert alignment_score(motion, audio, sigma=SIGMA, over="audio") == pytest.approx(
+        over_motion, abs=0.01
+    )
+    assert alignment_score(motion, audio, sigma=SIGMA, over="motion") == pytest.approx(
+        over_audio, abs=0.01
+    )
+
+
+HALF_ON = (1 + math.exp(-(0.25**2) / (2 * SIGMA**2))) / 2  # 0.85332
+
+
+@pytest.mark.parametrize(
+    "audio,motion,over_audio,over_motion",
+    [
+        # 4 audio beats/s (0 to 9.75 s), 2 motion beats/s on every other one: each motion beat
+        # is on an audio beat, half the audio beats are 0.25 s from the nearest motion beat.
+        (np.arange(40) * 0.25, np.arange(20) * 0.5, HALF_ON, 1.0),
+        # The reverse: 2 audio beats/s, 4 motion beats/s.
+        (np.arange(20) * 0.5, np.arange(40) * 0.25, 1.0, HALF_ON),
+    ],
+)
+def test_unequal_regular_beat_rates(audio, motion, over_audio, over_motion):
+    assert over_audio * over_motion == pytest.approx(0.85332, abs=1e-5)  # the 0.25 s case
+    for over, expected in (("audio", over_audio), ("motion", over_motion)):
+        score = alignment_score(audio, motion, sigma=SIGMA, over=over)
+        assert score == pytest.approx(expected, abs=1e-12)
+        assert score == pytest.approx(loop_alignment(audio, motion, SIGMA, over), abs=1e-12)
+
+
+beat_times = st.lists(
+    st.floats(min_value=0, max_value=60, allow_nan=False, allow_infinity=False), max_size=40
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    audio=beat_times,
+    motion=beat_times,
+    sigma=st.floats(min_value=0.01, max_value=2.0),
+    over=st.sampled_from(["motion", "audio"]),
+)
+def test_alignment_score_matches_the_loop_on_random_beats(audio, motion, sigma, over):
+    expected = loop_alignment(audio, motion, sigma, over)
+    # Unsorted input and duplicates are fine: the candidates are sorted inside.
+    score = alignment_score(np.array(audio), np.array(motion), sigma=sigma, over=over)
+    if math.isnan(expected):
+        assert math.isnan(score)
+    else:
+        assert score == pytest.approx(expected, abs=1e-12)
+        assert 0.0 <= score <= 1.0
+
+
+def test_jittery_motion_is_rewarded_over_audio_beats_only():
+    rng = np.random.default_rng(3)
+    audio = np.arange(1, 60) * 0.5  # 2 audio beats/s
+    calm = audio[::2] + rng.normal(0, 0.02, audio[::2].size)  # a stroke on every other beat
+    jitter = np.sort(rng.uniform(0, 30, 300))  # 10 speed minima/s, unrelated to speech
+    jittery = np.sort(np.concatenate([calm, jitter]))
+    calm_audio = alignment_score(audio, calm, sigma=SIGMA, over="audio")
+    jittery_audio = alignment_score(audio, jittery, sigma=SIGMA, over="audio")
+    calm_motion = alignment_score(audio, calm, sigma=SIGMA, over="motion")
+    jittery_motion = alignment_score(audio, jittery, sigma=SIGMA, over="motion")
+    # Averaging over audio beats rewards the jitter (0.638 -> 0.991); the cited definition
+    # does not (0.997 -> 0.904).
+    assert jittery_audio > 0.95 > 0.7 > calm_audio
+    assert calm_motion > 0.99 > 0.95 > jittery_motion
+    for over, score in (("audio", jittery_audio), ("motion", jittery_motion)):
+        assert score == pytest.approx(loop_alignment(audio, jittery, SIGMA, over), abs=1e-12)
+
+
+def test_over_is_checked():
+    with pytest.raises(ValueError, match="over must be 'motion' or 'audio', got 'beats'"):
+        alignment_score([1.0], [1.0], sigma=SIGMA, over="beats")
+    with pytest.raises(ValueError, match="over must be 'motion' or 'audio', got 'both'"):
+        beat_align(np.zeros(SR), SR, np.zeros((15, 2, 3)), FPS, over="both")
+    with pytest.raises(ValueError, match="compat='beat2022' averages over audio beats"):
+        beat_align(np.zeros(SR), SR, np.zeros((15, 141)), FPS, over="motion", compat="beat2022")
 
 
 def test_audio_beats_of_a_click_track_are_the_silent_frames_before_the_clicks():
@@ -78,7 +211,8 @@ def test_audio_beats_of_a_click_track_are_the_silent_frames_before_the_clicks():
 
 def test_silence_has_no_audio_beat_and_scores_nan():
     assert audio_beats(np.zeros(SR * 3), SR).size == 0
-    assert math.isnan(beat_align(np.zeros(SR * 3), SR, beat_motion(45), FPS))
+    for over in ("motion", "audio"):
+        assert math.isnan(beat_align(np.zeros(SR * 3), SR, beat_motion(45), FPS, over=over))
 
 
 def test_motion_beats_are_the_speed_minima():
@@ -91,31 +225,85 @@ def test_motion_beats_are_the_speed_minima():
     assert motion_beats(np.zeros((150, 2, 3)), FPS).size == 0  # a frozen pose has no beat
 
 
+def gauss(d, sigma=SIGMA):
+    return math.exp(-(d**2) / (2 * sigma**2))
+
+
 def test_aligned_motion_scores_one_and_offsets_follow_the_gaussian():
     y = click_track(BEAT_FRAMES, 10.0)
-    n_frames = 150  # 10 s
-    assert beat_align(y, SR, beat_motion(n_frames), FPS) == pytest.approx(1.0, abs=1e-12)
+    n_frames = 150  # 10 s: motion beats every 0.8 s from 0.8 to 9.6 s, audio beats to 8.8 s
+    aligned = beat_motion(n_frames)
+    assert beat_align(y, SR, aligned, FPS, over="audio") == pytest.approx(1.0, abs=1e-12)
+    # Over motion beats the stroke at 9.6 s, after the speech's last beat (8.8 s), counts.
+    assert beat_align(y, SR, aligned, FPS) == pytest.approx((11 + gauss(0.8)) / 12, abs=1e-12)
+    assert beat_align(y, SR, aligned, FPS, t_end=9.0) == pytest.approx(1.0, abs=1e-12)
     for shift in (1, 2, 3):
         d = shift / FPS
-        expected = math.exp(-(d**2) / (2 * SIGMA**2))
-        score = beat_align(y, SR, beat_motion(n_frames, shift=shift), FPS)
-        assert score == pytest.approx(expected, abs=1e-12)
-        narrow = beat_align(y, SR, beat_motion(n_frames, shift=shift), FPS, sigma=0.1)
-        assert narrow == pytest.approx(math.exp(-(d**2) / (2 * 0.1**2)), abs=1e-12)
-    assert beat_align(y, SR, np.zeros((n_frames, 2, 3)), FPS) == 0.0
+        motion = beat_motion(n_frames, shift=shift)
+        score = beat_align(y, SR, motion, FPS, over="audio")
+        assert score == pytest.approx(gauss(d), abs=1e-12)
+        narrow = beat_align(y, SR, motion, FPS, sigma=0.1, over="audio")
+        assert narrow == pytest.approx(gauss(d, 0.1), abs=1e-12)
+        # Inside [0.5, 9] both directions see the same eleven pairs d apart.
+        for over in ("motion", "audio"):
+            inside = beat_align(y, SR, motion, FPS, over=over, t_start=0.5, t_end=9.0)
+            assert inside == pytest.approx(gauss(d), abs=1e-12)
+            inside = beat_align(y, SR, motion, FPS, over=over, t_start=0.5, t_end=9.0, sigma=0.1)
+            assert inside == pytest.approx(gauss(d, 0.1), abs=1e-12)
+    for over in ("motion", "audio"):  # a frozen pose has no beat: 0, not NaN
+        assert beat_align(y, SR, np.zeros((n_frames, 2, 3)), FPS, over=over) == 0.0
 
 
-def test_window_limits_the_audio_beats():
-    # Beats 1-4 (0.8-3.2 s) on the motion's beats, beats 6-11 four RMS frames (0.128 s) early.
-    frames = [25 * j for j in range(1, 5)] + [25 * j - 4 for j in range(6, 12)]
-    y = click_track(frames, 10.0)
+# Beats 1-4 (0.8-3.2 s) on the motion's beats, beats 6-11 four RMS frames (0.128 s) early.
+WINDOW_FRAMES = [25 * j for j in range(1, 5)] + [25 * j - 4 for j in range(6, 12)]
+WINDOW_AUDIO_TIMES = np.array(WINDOW_FRAMES) * HOP / SR
+MOTION_TIMES = np.arange(12, 148, 12) / FPS  # beat_motion(150)'s beats: 0.8 to 9.6 s
+
+
+def test_window_limits_the_audio_beats_over_audio():
+    y = click_track(WINDOW_FRAMES, 10.0)
     motion = beat_motion(150)
-    early = math.exp(-((4 * HOP / SR) ** 2) / (2 * SIGMA**2))
-    assert beat_align(y, SR, motion, FPS) == pytest.approx((4 + 6 * early) / 10, abs=1e-12)
-    assert beat_align(y, SR, motion, FPS, t_start=4.5) == pytest.approx(early, abs=1e-12)
-    assert beat_align(y, SR, motion, FPS, t_end=3.5) == pytest.approx(1.0, abs=1e-12)
+    early = gauss(4 * HOP / SR)
+    kwargs = {"over": "audio"}
+    assert beat_align(y, SR, motion, FPS, **kwargs) == pytest.approx(
+        (4 + 6 * early) / 10, abs=1e-12
+    )
+    assert beat_align(y, SR, motion, FPS, t_start=4.5, **kwargs) == pytest.approx(early, abs=1e-12)
+    assert beat_align(y, SR, motion, FPS, t_end=3.5, **kwargs) == pytest.approx(1.0, abs=1e-12)
     # Audio beyond the motion's end is not scored: 10 s of audio, 4 s of motion.
+    assert beat_align(y, SR, beat_motion(60), FPS, **kwargs) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_window_limits_the_motion_beats_over_motion():
+    y = click_track(WINDOW_FRAMES, 10.0)
+    motion = beat_motion(150)
+
+    def expected(start, end):
+        inside = [m for m in MOTION_TIMES if start <= m <= end]
+        return loop_alignment(WINDOW_AUDIO_TIMES.tolist(), inside, SIGMA, "motion")
+
+    assert beat_align(y, SR, motion, FPS) == pytest.approx(expected(0, 10), abs=1e-12)
+    assert beat_align(y, SR, motion, FPS, t_start=4.5) == pytest.approx(
+        expected(4.5, 10), abs=1e-12
+    )
+    assert beat_align(y, SR, motion, FPS, t_end=3.5) == pytest.approx(1.0, abs=1e-12)
+    # Every audio beat stays a candidate: in [1, 4.2] the stroke at 4.0 s is nearest to the
+    # audio beat at 4.672 s (outside), not to 3.2 s (inside).
+    outside = gauss(4.672 - 4.0)
+    assert WINDOW_AUDIO_TIMES[4] == pytest.approx(4.672)
+    score = beat_align(y, SR, motion, FPS, t_start=1.0, t_end=4.2)
+    assert score == pytest.approx((3 + outside) / 4, abs=1e-12)
+    assert score != pytest.approx((3 + gauss(0.8)) / 4)
+    # Motion beats beyond the audio's end are not scored: 4 s of motion, all on audio beats.
     assert beat_align(y, SR, beat_motion(60), FPS) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_no_audio_beat_in_the_window_is_nan_in_both_directions():
+    y = click_track(WINDOW_FRAMES, 10.0)
+    for over in ("motion", "audio"):
+        # [3.3, 4.5] holds the motion beat at 4.0 s but no audio beat.
+        score = beat_align(y, SR, beat_motion(150), FPS, over=over, t_start=3.3, t_end=4.5)
+        assert math.isnan(score)
 
 
 def beat2022_motion(n_frames, stream_shift):
