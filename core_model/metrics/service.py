@@ -69,6 +69,7 @@ def take_metrics(
     generated, target, labels = _cut(generated, n), _cut(target, n), labels[:n]
 
     pred_rot, target_rot = srgr_inputs(generated, target, variant="beat", joints=joints, fps=None)
+    wrists_generated = joint_positions(generated, beat_joints)
     result: dict[str, float | int | None] = {
         "fps": float(fps),
         "frames": int(n),
@@ -81,9 +82,12 @@ def take_metrics(
         "pck": pck(pred_rot, target_rot),
         "l1_diversity": l1_diversity(pred_rot),
         "l1_diversity_target": l1_diversity(target_rot),
-        "beat_align": _number(beat_align(audio, sr, joint_positions(generated, beat_joints), fps)),
+        "beat_align": _number(beat_align(audio, sr, wrists_generated, fps)),
         "beat_align_target": _number(
             beat_align(audio, sr, joint_positions(target, beat_joints), fps)
+        ),
+        "beat_align_over_audio": _number(
+            beat_align(audio, sr, wrists_generated, fps, over="audio")
         ),
         "beat_align_beat2022": None,
         "fgd": None,

@@ -47,6 +47,7 @@ def test_ground_truth_against_itself(take):
     assert result["l1_diversity"] == result["l1_diversity_target"] > 0
     assert result["beat_align"] == result["beat_align_target"]
     assert 0.0 < result["beat_align"] <= 1.0
+    assert 0.0 < result["beat_align_over_audio"] <= 1.0
     # A 6 s take ends before the reference's 10 s start: no beat2022 BeatAlign.
     assert result["beat_align_beat2022"] is None
     assert result["fgd"] is None  # no feature extractor given
@@ -64,7 +65,15 @@ def test_values_match_the_metric_functions(take):
     assert result["l1_diversity"] == l1_diversity(pred)
     low = dataclasses.replace(generated, frames=generated.frames[::8], frame_time=1 / 15)
     wrists = joint_positions(low, ["RightHand", "LeftHand"])
-    assert result["beat_align"] == beat_align(samples, sr, wrists, 15)
+    # The default averages over motion beats (AIST++'s definition); the alternative over audio.
+    assert result["beat_align"] == beat_align(samples, sr, wrists, 15, over="motion")
+    assert result["beat_align_over_audio"] == beat_align(samples, sr, wrists, 15, over="audio")
+    assert result["beat_align"] != result["beat_align_over_audio"]
+    target_wrists = joint_positions(
+        dataclasses.replace(motion, frames=motion.frames[::8], frame_time=1 / 15),
+        ["RightHand", "LeftHand"],
+    )
+    assert result["beat_align_target"] == beat_align(samples, sr, target_wrists, 15, over="motion")
     assert json.loads(json.dumps(result)) == result
     assert all(v is None or type(v) in (int, float) for v in result.values())
 
@@ -102,6 +111,24 @@ def test_stereo_48k_audio_and_zero_labels(take):
     assert result["srgr_mean"] is None  # undefined without semantic weight
     assert result["srgr"] == 0.0
     assert result["beat_align"] is not None
+    assert result["beat_align_over_audio"] is not None
+
+
+def test_silent_audio_gives_no_beat_align_in_either_direction(take):
+    motion, samples, sr, semantic = take
+    result = take_metrics(motion, perturbed(motion), np.zeros_like(samples), sr, semantic)
+    assert result["beat_align"] is None
+    assert result["beat_align_over_audio"] is None
+    assert result["beat_align_target"] is None
+
+
+def test_a_frozen_generated_pose_scores_zero_not_none(take):
+    motion, samples, sr, semantic = take
+    frozen = dataclasses.replace(motion, frames=np.repeat(motion.frames[:1], motion.n_frames, 0))
+    result = take_metrics(frozen, motion, samples, sr, semantic)
+    assert result["beat_align"] == 0.0
+    assert result["beat_align_over_audio"] == 0.0
+    assert result["beat_align_target"] > 0.0
 
 
 def test_missing_joints_are_refused(take):
