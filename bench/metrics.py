@@ -7,13 +7,17 @@
 (b) SRGR, paper variant, including forward kinematics of two synthetic BEAT-skeleton takes
     (--fk-minutes at 120 fps), against per-frame FK plus the per-frame SRGR loop (subset,
     scaled).
-(c) BeatAlign on a --audio-minutes speech-like take (16 kHz) with 15 fps motion: ours
-    (default and compat="beat2022") and, when librosa is importable, the reference pipeline
-    on librosa (cold: first call with numba compiling; warm), with the onset agreement of
-    our SciPy implementation and librosa on speech-like audio and click tracks.
+(c) BeatAlign on a --audio-minutes speech-like take (16 kHz) with 15 fps motion: ours over
+    motion beats (the default) against ours over audio beats (the earlier default), timed
+    alternately in the same run, whole call and scoring step alone (beats extracted once), the
+    scoring step against a per-beat pure-Python loop in both directions; compat="beat2022";
+    and, when librosa is importable, the reference pipeline on librosa (cold: first call with
+    numba compiling; warm), with the onset agreement of our SciPy implementation and librosa
+    on speech-like audio and click tracks.
 
   .venv/bin/python bench/metrics.py [--frames 1000000] [--fk-minutes 10] [--audio-minutes 10]
   .venv/bin/python bench/metrics.py --quick        # small sizes, seconds
+  .venv/bin/python bench/metrics.py --sections beat_align   # (c) only
 """
 
 from __future__ import annotations
@@ -35,7 +39,14 @@ sys.path.insert(0, str(BENCH))
 
 from bvh_read import beat_motion, python_fk  # noqa: E402
 
-from core_model.metrics import beat_align, pck, srgr  # noqa: E402
+from core_model.metrics import (  # noqa: E402
+    alignment_score,
+    audio_beats,
+    beat_align,
+    motion_beats,
+    pck,
+    srgr,
+)
 from core_model.metrics import onsets as ours_onsets  # noqa: E402
 from core_model.metrics.motion import srgr_inputs  # noqa: E402
 from core_model.metrics.srgr import _CHUNK_FRAMES  # noqa: E402
@@ -53,6 +64,22 @@ def timed(fn, *args, repeat: int = 1, **kwargs):
         result = fn(*args, **kwargs)
         best = min(best, time.perf_counter() - start)
     return result, best
+
+
+def timed_alternately(calls, *, repeat: int, number: int = 1):
+    """Return (results, best time per call) of each (fn, kwargs), timed in turn ``repeat`` times.
+
+    Alternating keeps a shared machine's changing load from favouring one of them.
+    """
+    best = [math.inf] * len(calls)
+    results = [None] * len(calls)
+    for _ in range(repeat):
+        for i, (fn, kwargs) in enumerate(calls):
+            start = time.perf_counter()
+            for _ in range(number):
+                results[i] = fn(**kwargs)
+            best[i] = min(best[i], (time.perf_counter() - start) / number)
+    return results, best
 
 
 # --- references ----------------------------------------------------------------------------
@@ -208,8 +235,21 @@ def bench_paper(args) -> list[tuple[str, float, float, str]]:
     return [("SRGR paper + FK vs loops", scaled, t_ours, "")]
 
 
+def loop_alignment(audio_times, motion_times, sigma=0.3, over="motion"):
+    """Per-beat pure-Python BeatAlign: for each averaged beat, a scan of the other beats."""
+    averaged, candidates = (
+        (motion_times, audio_times) if over == "motion" else (audio_times, motion_times)
+    )
+    averaged, candidates = averaged.tolist(), candidates.tolist()
+    total = 0.0
+    for b in averaged:
+        nearest = min(abs(b - c) for c in candidates)
+        total += math.exp(-(nearest**2) / (2 * sigma**2))
+    return total / len(averaged)
+
+
 def reference_librosa_beat_align(librosa, y, motion141, fps=15, sigma=0.3, start=10, end=500):
-    """The BEAT reference pipeline on librosa (as described in beat-reference.md section 3.2)."""
+    """The BEAT reference code's BeatAlign pipeline on librosa (docs/metrics.md, beat2022)."""
     from scipy.signal import argrelextrema
 
     short = y[start * SR : end * SR]
@@ -254,14 +294,46 @@ def bench_beat_align(args) -> list[tuple[str, float, float, str]]:
     n_frames = int(seconds * 15)
     motion = np.cumsum(rng.normal(size=(n_frames, 141)), axis=0) * 0.5
     wrists = motion.reshape(n_frames, 47, 3)[:, [6, 28]]
-    score, t_ours = timed(beat_align, y, SR, wrists, 15, repeat=3)
+    take = {"audio": y, "sr": SR, "motion": wrists, "fps": 15}
+    (over_motion, over_audio), (t_motion, t_audio) = timed_alternately(
+        [(beat_align, {**take, "over": "motion"}), (beat_align, {**take, "over": "audio"})],
+        repeat=args.repeat,
+    )
     compat, t_compat = timed(beat_align, y, SR, motion, 15, compat="beat2022", repeat=3)
     print(
-        f"BeatAlign on {args.audio_minutes:g} min (16 kHz speech-like audio, 15 fps motion): "
-        f"ours {t_ours:.2f} s (score {score:.4f}), compat='beat2022' {t_compat:.2f} s "
-        f"(score {compat:.4f})"
+        f"BeatAlign on {args.audio_minutes:g} min (16 kHz speech-like audio, 15 fps motion), "
+        f"best of {args.repeat} alternating calls: over motion beats (default) {t_motion:.3f} s "
+        f"(score {over_motion:.4f}), over audio beats {t_audio:.3f} s (score {over_audio:.4f}), "
+        f"ratio {t_audio / t_motion:.2f}; compat='beat2022' {t_compat:.2f} s (score {compat:.4f})"
     )
-    rows: list[tuple[str, float, float, str]] = []
+    # The direction only changes the scoring step: time it alone on beats extracted once.
+    beats_audio, beats_motion = audio_beats(y, SR), motion_beats(wrists, 15)
+    beats = {"audio_times": beats_audio, "motion_times": beats_motion, "sigma": 0.3}
+    (score_motion, score_audio), (s_motion, s_audio) = timed_alternately(
+        [
+            (alignment_score, {**beats, "over": "motion"}),
+            (alignment_score, {**beats, "over": "audio"}),
+        ],
+        repeat=args.repeat,
+        number=200,
+    )
+    loops = {}
+    for over, score in (("motion", score_motion), ("audio", score_audio)):
+        check, loops[over] = timed(loop_alignment, beats_audio, beats_motion, over=over)
+        if not math.isclose(check, score, rel_tol=1e-12):
+            raise SystemExit(f"BeatAlign over {over} disagrees with the loop: {score} vs {check}")
+    print(
+        f"  scoring step alone ({beats_audio.size} audio beats, {beats_motion.size} motion "
+        f"beats): over motion {s_motion * 1e6:.0f} us, over audio {s_audio * 1e6:.0f} us "
+        f"(ratio {s_audio / s_motion:.2f}); per-beat Python loop {loops['motion']:.2f} s / "
+        f"{loops['audio']:.2f} s (both agree with ours to 1e-12)"
+    )
+    rows: list[tuple[str, float, float, str]] = [
+        ("BeatAlign over motion vs over audio", t_audio, t_motion, "(whole call; 1.0 = same)"),
+        ("BeatAlign scoring, motion vs audio", s_audio, s_motion, "(scoring step; 1.0 = same)"),
+        ("BeatAlign scoring vs loop, motion", loops["motion"], s_motion, ""),
+        ("BeatAlign scoring vs loop, audio", loops["audio"], s_audio, ""),
+    ]
     if args.no_librosa:
         return rows
     try:
@@ -285,6 +357,10 @@ def bench_beat_align(args) -> list[tuple[str, float, float, str]]:
     return rows
 
 
+def _ratio(value: float) -> str:
+    return f"{value:.2f}" if value < 10 else f"{value:.1f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmarks and print the ratios."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -295,8 +371,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fk-minutes", type=float, default=10.0, help="paper-variant take length")
     parser.add_argument("--fk-loop-frames", type=int, default=600, help="per-frame FK subset")
     parser.add_argument("--audio-minutes", type=float, default=10.0, help="BeatAlign take length")
+    parser.add_argument("--repeat", type=int, default=5, help="BeatAlign timing repeats")
     parser.add_argument("--no-librosa", action="store_true", help="skip librosa even if present")
     parser.add_argument("--quick", action="store_true", help="small sizes for a smoke run")
+    parser.add_argument(
+        "--sections",
+        nargs="+",
+        choices=("srgr", "paper", "beat_align"),
+        default=["srgr", "paper", "beat_align"],
+        help="which of (a), (b), (c) to run (all by default)",
+    )
     args = parser.parse_args(argv)
     if args.quick:
         args.frames, args.loop_frames, args.python_frames = 50_000, 5_000, 1_000
@@ -306,13 +390,15 @@ def main(argv: list[str] | None = None) -> int:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"numpy {np.__version__}"
     )
-    rows = bench_srgr(args) + bench_paper(args) + bench_beat_align(args)
+    sections = {"srgr": bench_srgr, "paper": bench_paper, "beat_align": bench_beat_align}
+    rows = [row for name in args.sections for row in sections[name](args)]
     print(f"\n{'task':<34} {'reference s':>12} {'ours s':>8} {'ratio':>8}")
     for task, ref_s, ours_s, note in rows:
         if note == "floor":
             note = f"(ours takes {ours_s / ref_s:.1f}x one read of the inputs)"
-        print(f"{task:<34} {ref_s:>12.3f} {ours_s:>8.3f} {ref_s / ours_s:>7.1f}x  {note}")
-    print("\nLoop references are timed on a subset of frames and scaled linearly (see above).")
+        print(f"{task:<34} {ref_s:>12.4g} {ours_s:>8.4g} {_ratio(ref_s / ours_s):>7}x  {note}")
+    if {"srgr", "paper"} & set(args.sections):
+        print("\nSRGR loop references are timed on a subset of frames and scaled linearly.")
     return 0
 
 
