@@ -104,14 +104,19 @@ def train_step(
     adversarial: bool,
     device: torch.device,
 ) -> dict[str, float]:
-    """Run one discriminator step (when adversarial) and one generator step; return losses."""
+    """Run one discriminator step (when adversarial) and one generator step; return losses.
+
+    Generated and real windows go through the discriminator as separate batches (as the
+    reference), so that its batch norm normalises the generated batch by that batch's own
+    statistics in the discriminator step, exactly as in the generator step.
+    """
     target = batch["pose"].to(device, non_blocking=True)
     sem = batch["sem"].to(device, non_blocking=True)
     output = generator(seed_input(target, config.seed_frames), **model_inputs(batch, device))
     losses: dict[str, float] = {}
     if adversarial:
-        logits = discriminator(torch.cat([target, output.detach()]))
-        real, fake = logits.split(target.shape[0])
+        fake = discriminator(output.detach())
+        real = discriminator(target)
         d_loss = discriminator_loss(real, fake)
         d_optimizer.zero_grad(set_to_none=True)
         d_loss.backward()

@@ -64,6 +64,50 @@ def test_discriminator_trains_only_when_adversarial(windows):
     assert _changed(d_before, discriminator)
 
 
+def test_discriminator_sees_generated_windows_alone_in_both_steps(windows):
+    """Its train-mode logits of the generated batch are the same in the D and the G step.
+
+    Batch norm normalises by the batch's statistics, so a generated batch put through the
+    discriminator together with real windows gets other logits than alone. With the
+    discriminator's learning rate 0 its weights are the same in both steps, and the
+    generated batch is the same tensor, so only batch composition could tell them apart.
+    """
+    config, train_windows = windows
+    assert config.d_layers == 1  # no dropout in the discriminator's LSTM: calls are comparable
+    torch.manual_seed(0)
+    generator, discriminator = CaMN(config), ConvDiscriminator(config)
+    g_opt = torch.optim.Adam(generator.parameters(), lr=config.lr, betas=config.betas)
+    d_opt = torch.optim.Adam(discriminator.parameters(), lr=0.0, betas=config.betas)
+    batch = next(iter(torch.utils.data.DataLoader(TorchWindows(train_windows), batch_size=8)))
+    calls = []
+    discriminator.register_forward_hook(
+        lambda module, args, logits: calls.append((args[0].detach(), logits.detach()))
+    )
+    train_step(
+        generator,
+        discriminator,
+        g_opt,
+        d_opt,
+        batch,
+        config,
+        adversarial=True,
+        device=torch.device("cpu"),
+    )
+    *d_step, (generated, g_logits) = calls  # the generator step's call comes last
+    d_logits = None
+    for inputs, logits in d_step:
+        # The discriminator step's rows that hold the generated windows, wherever they sit.
+        rows = [k for k in range(inputs.shape[0]) if torch.equal(inputs[k], generated[0])]
+        if rows:
+            d_logits = logits[rows[0] : rows[0] + generated.shape[0]]
+            assert torch.equal(inputs[rows[0] : rows[0] + generated.shape[0]], generated)
+    assert d_logits is not None
+    torch.testing.assert_close(d_logits, g_logits, rtol=1e-6, atol=1e-6)
+    # The real batch differs from the generated one, so mixing them would change the logits.
+    mixed = discriminator(torch.cat([batch["pose"], generated]))[batch["pose"].shape[0] :]
+    assert (mixed - g_logits).abs().max() > 1e-4
+
+
 def test_seed_input_flags_the_seed_frames():
     pose = torch.arange(2 * 34 * 141, dtype=torch.float32).reshape(2, 34, 141)
     seed = seed_input(pose, 4)
