@@ -12,6 +12,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 SEMANTIC_WEIGHTING_MODES: tuple[str, ...] = ("reference", "paper", "none")
+# How the text TCN's weight-normalised convs start (docs/camn.md, "Text encoder initialisation"):
+#   pytorch - PyTorch's own Conv1d initialisation: what the reference ends up with, because its
+#             weight norm recomputes the weight (and so discards its N(0, 0.01)) at the first forward;
+#   normal  - N(0, 0.01), written before weight norm so that it really applies.
+TEXT_CONV_INITS: tuple[str, ...] = ("pytorch", "normal")
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,7 @@ class CamnConfig:
     text_kernel: int = 2
     word_f: int = 128
     embedding_dropout: float = 0.1
+    text_conv_init: str = "pytorch"
     # Face: 51 blendshapes -> 4 residual conv blocks.
     use_face: bool = True
     facial_dims: int = 51
@@ -94,6 +100,11 @@ class CamnConfig:
             raise ValueError(
                 f"semantic_weighting must be one of {', '.join(SEMANTIC_WEIGHTING_MODES)}, "
                 f"got {self.semantic_weighting!r}"
+            )
+        if self.text_conv_init not in TEXT_CONV_INITS:
+            raise ValueError(
+                f"text_conv_init must be one of {', '.join(TEXT_CONV_INITS)}, "
+                f"got {self.text_conv_init!r}"
             )
         if self.pose_dims != 141:
             raise ValueError("pose_dims must be 141 (BEAT's 47 training joints x 3)")

@@ -93,15 +93,29 @@ class WavEncoder(nn.Module):
 
 
 class TemporalBlock(nn.Module):
-    """Causal dilated TCN block with weight-normalised convs (Bai et al.), as the reference."""
+    """Causal dilated TCN block with weight-normalised convs (Bai et al.), as the reference.
+
+    ``conv_init`` "pytorch" leaves the convs at PyTorch's initialisation: the reference writes
+    N(0, 0.01) into its weight-normed convs' ``weight``, which weight norm then recomputes from
+    the untouched g and v at the first forward, so that is what it really trains from.
+    "normal" writes N(0, 0.01) before weight norm, so that g and v carry it. The 1x1 shortcut
+    is not weight-normed, and its N(0, 0.01) applies in both (as in the reference).
+    """
 
     def __init__(
-        self, in_channels: int, out_channels: int, kernel: int, dilation: int, dropout: float
+        self,
+        in_channels: int,
+        out_channels: int,
+        kernel: int,
+        dilation: int,
+        dropout: float,
+        *,
+        conv_init: str = "pytorch",
     ) -> None:
         super().__init__()
         self.chomp = (kernel - 1) * dilation
-        self.conv1 = self._conv(in_channels, out_channels, kernel, dilation)
-        self.conv2 = self._conv(out_channels, out_channels, kernel, dilation)
+        self.conv1 = self._conv(in_channels, out_channels, kernel, dilation, conv_init)
+        self.conv2 = self._conv(out_channels, out_channels, kernel, dilation, conv_init)
         self.dropout = nn.Dropout(dropout)
         self.relu = nn.ReLU()
         self.shortcut = (
@@ -110,9 +124,12 @@ class TemporalBlock(nn.Module):
         if self.shortcut is not None:
             self.shortcut.weight.data.normal_(0, 0.01)
 
-    def _conv(self, i: int, o: int, kernel: int, dilation: int) -> nn.Module:
+    def _conv(self, i: int, o: int, kernel: int, dilation: int, conv_init: str) -> nn.Module:
         conv = nn.Conv1d(i, o, kernel, padding=self.chomp, dilation=dilation)
-        conv.weight.data.normal_(0, 0.01)
+        if conv_init == "normal":
+            conv.weight.data.normal_(0, 0.01)
+        elif conv_init != "pytorch":
+            raise ValueError(f"unknown text conv initialisation {conv_init!r}")
         return weight_norm(conv)
 
     def _causal(self, conv: nn.Module, x: torch.Tensor) -> torch.Tensor:
@@ -135,7 +152,14 @@ class TextEncoder(nn.Module):
         for level in range(config.text_layers):
             i = config.word_dims if level == 0 else config.text_channels
             blocks.append(
-                TemporalBlock(i, config.text_channels, config.text_kernel, 2**level, config.dropout)
+                TemporalBlock(
+                    i,
+                    config.text_channels,
+                    config.text_kernel,
+                    2**level,
+                    config.dropout,
+                    conv_init=config.text_conv_init,
+                )
             )
         self.tcn = nn.Sequential(*blocks)
         self.project = nn.Linear(config.text_channels, config.word_f)

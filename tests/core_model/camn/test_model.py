@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import pytest
 import torch
+from torch import nn
 
 from core_model.camn.config import ABLATIONS, BEAT, TINY, apply_ablations, get_config
 from core_model.camn.discriminator import ConvDiscriminator
-from core_model.camn.model import CaMN, parameter_breakdown, parameter_count
+from core_model.camn.model import CaMN, TemporalBlock, parameter_breakdown, parameter_count
 from core_model.skeleton import BEAT_BODY_JOINTS, BEAT_TRAIN_JOINTS
 
 REFERENCE_TOTAL = 16_365_225
@@ -153,3 +157,54 @@ def test_output_layout_puts_body_joints_where_the_reference_does():
     assert placed[75:84].tolist() == list(range(18, 27))
     assert placed[18:75].tolist() == [100 + i for i in range(57)]
     assert placed[84:141].tolist() == [100 + i for i in range(57, 114)]
+
+
+def pytorch_conv_std(fan_in: int) -> float:
+    """The std of PyTorch's Conv1d weight init: U(-1/sqrt(fan_in), 1/sqrt(fan_in))."""
+    return 1 / math.sqrt(fan_in) / math.sqrt(3)
+
+
+def reference_style_conv(i: int, o: int) -> nn.Module:
+    """The reference's TCN conv: old-style weight norm, then N(0, 0.01) written into weight."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # torch.nn.utils.weight_norm is deprecated
+        conv = torch.nn.utils.weight_norm(nn.Conv1d(i, o, 2, padding=1))
+    conv.weight.data.normal_(0, 0.01)
+    return conv
+
+
+def test_the_references_normal_init_is_discarded_at_the_first_forward():
+    torch.manual_seed(0)
+    conv = reference_style_conv(300, 256)
+    assert conv.weight.std().item() == pytest.approx(0.01, rel=0.02)
+    conv(torch.zeros(1, 300, 5))
+    # Weight norm recomputed weight from the untouched g and v: PyTorch's init is what trains.
+    assert conv.weight.std().item() == pytest.approx(pytorch_conv_std(300 * 2), rel=0.02)
+
+
+@pytest.mark.parametrize("conv_init", ["pytorch", "normal"])
+def test_text_tcn_weights_after_the_first_forward(conv_init):
+    torch.manual_seed(0)
+    block = TemporalBlock(300, 256, 2, 1, 0.3, conv_init=conv_init)
+    block(torch.zeros(2, 300, 34))
+    for conv, fan_in in ((block.conv1, 300 * 2), (block.conv2, 256 * 2)):
+        expected = pytorch_conv_std(fan_in) if conv_init == "pytorch" else 0.01
+        assert conv.weight.std().item() == pytest.approx(expected, rel=0.02)
+        assert abs(conv.weight.mean().item()) < 0.1 * expected
+    # The 1x1 shortcut is not weight-normed: its N(0, 0.01) applies, as in the reference.
+    assert block.shortcut.weight.std().item() == pytest.approx(0.01, rel=0.02)
+
+
+def test_config_picks_the_text_conv_init():
+    stds = {}
+    for conv_init in ("pytorch", "normal"):
+        torch.manual_seed(0)
+        model = CaMN(TINY.replace(text_conv_init=conv_init))
+        conv = model.text_encoder.tcn[0].conv1
+        stds[conv_init] = conv.weight.std().item()
+    # tiny: 16 word dims x kernel 2 in, so PyTorch's std is 0.102, ten times N(0, 0.01)'s.
+    assert stds["pytorch"] == pytest.approx(pytorch_conv_std(32), rel=0.1)
+    assert stds["normal"] == pytest.approx(0.01, rel=0.1)
+    assert BEAT.text_conv_init == "pytorch"
+    with pytest.raises(ValueError, match="text_conv_init"):
+        TINY.replace(text_conv_init="xavier")
