@@ -2,7 +2,8 @@
 
 params   --config beat|tiny [--ablation NAME ...] [--vocab-size N]
 train    --config tiny|beat --data DIR --out RUN_DIR [--epochs N] [--resume] [--init RUN_DIR]
-         [--device cpu|cuda] [--fgd AE_DIR] [--cache-dir DIR] [--word-vectors FILE.vec] ...
+         [--device cpu|cuda] [--fgd AE_DIR] [--cache-dir DIR] [--word-vectors FILE.vec]
+         [--static-filter frozen|reference|none] [--text-conv-init pytorch|normal] ...
 generate --run RUN_DIR --take PATH_OR_STEM [--data DIR] --out OUT.bvh [--fps 15|take|N]
 """
 
@@ -12,7 +13,14 @@ import argparse
 import json
 import sys
 
-from core_model.camn.config import ABLATIONS, CONFIGS, SEMANTIC_WEIGHTING_MODES, get_config
+from core_model.camn.config import (
+    ABLATIONS,
+    CONFIGS,
+    SEMANTIC_WEIGHTING_MODES,
+    TEXT_CONV_INITS,
+    get_config,
+)
+from core_model.fgd.data import STATIC_FILTERS
 
 
 def _config_from(args: argparse.Namespace):
@@ -24,6 +32,8 @@ def _config_from(args: argparse.Namespace):
         ("semantic_weighting", "semantic_weighting"),
         ("vocab_size", "vocab_size"),
         ("seed", "seed"),
+        ("static_filter", "static_filter"),
+        ("text_conv_init", "text_conv_init"),
     ):
         value = getattr(args, option, None)
         if value is not None:
@@ -157,6 +167,16 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--lr", type=float)
     train.add_argument("--adv-warmup", type=int, help="epochs before the adversarial term")
     train.add_argument("--seed", type=int)
+    train.add_argument(
+        "--static-filter",
+        choices=STATIC_FILTERS,
+        help="windows dropped as static: frozen (default), reference or none",
+    )
+    train.add_argument(
+        "--text-conv-init",
+        choices=TEXT_CONV_INITS,
+        help="text TCN conv init: pytorch (the reference's effective one, default) or normal",
+    )
     train.add_argument("--keep", type=int, default=5, help="epoch checkpoints kept (0: all)")
     train.add_argument("--workers", type=int, default=0, help="DataLoader workers")
     train.add_argument("--quiet", action="store_true", help="no progress bar")

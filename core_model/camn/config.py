@@ -11,6 +11,8 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+from core_model.fgd.data import DEFAULT_STATIC_FILTER, STATIC_FILTERS
+
 SEMANTIC_WEIGHTING_MODES: tuple[str, ...] = ("reference", "paper", "none")
 # How the text TCN's weight-normalised convs start (docs/camn.md, "Text encoder initialisation"):
 #   pytorch - PyTorch's own Conv1d initialisation: what the reference ends up with, because its
@@ -86,7 +88,10 @@ class CamnConfig:
     betas: tuple[float, float] = (0.5, 0.999)
     grad_norm: float = 200.0
     seed: int = 2021
-    # The reference's training-window filter: mean |pose - window mean| below this (degrees).
+    # Training/validation windows dropped as static (core_model.fgd.data.static_window_mask):
+    # mean |pose - centre| below static_window_deg degrees, the centre being the window's own
+    # mean (frozen), the training split's mean pose (reference) or no filter (none).
+    static_filter: str = DEFAULT_STATIC_FILTER
     static_window_deg: float = 0.02
     # The FGD autoencoder trained inside a run when none is given.
     fgd_width: int = 128
@@ -100,6 +105,11 @@ class CamnConfig:
             raise ValueError(
                 f"semantic_weighting must be one of {', '.join(SEMANTIC_WEIGHTING_MODES)}, "
                 f"got {self.semantic_weighting!r}"
+            )
+        if self.static_filter not in STATIC_FILTERS:
+            raise ValueError(
+                f"static_filter must be one of {', '.join(STATIC_FILTERS)}, "
+                f"got {self.static_filter!r}"
             )
         if self.text_conv_init not in TEXT_CONV_INITS:
             raise ValueError(

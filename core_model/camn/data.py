@@ -41,6 +41,8 @@ import numpy as np
 
 from core_model.camn.config import CamnConfig
 from core_model.demo import ARKIT_BLENDSHAPES
+from core_model.fgd.data import static_window_mask
+from core_model.fgd.data import windows as pose_windows
 from core_model.formats import (
     audio_resample,
     audio_to_mono,
@@ -629,13 +631,13 @@ def window_starts(n_frames: int, window: int, stride: int) -> list[int]:
     return list(range(0, n_frames - window + 1, stride))
 
 
-def is_static(pose: np.ndarray, threshold: float) -> bool:
-    """Return whether a (window, 141) raw-degree window is near-constant (the reference filter)."""
-    return float(np.abs(pose - pose.mean(axis=0)).mean()) < threshold
-
-
 class WindowSet:
-    """34-frame windows of some takes, as NumPy arrays ready for the model."""
+    """34-frame windows of some takes, as NumPy arrays ready for the model.
+
+    With ``drop_static`` the config's static filter drops windows (mean |raw pose - centre|
+    below ``static_window_deg``; the ``reference`` rule's centre is ``normalisation.mean``,
+    the training split's mean pose).
+    """
 
     def __init__(
         self,
@@ -653,15 +655,19 @@ class WindowSet:
         self.pose = [normalisation.apply(t.pose) for t in self.takes]
         self.words = [vocabulary.frame_ids(t) for t in self.takes]
         self.speaker = [speakers.id(t.stem) for t in self.takes]
+        self.static_filter = config.static_filter if drop_static else "none"
         self.index: list[tuple[int, int]] = []
         self.dropped = 0
         for k, take in enumerate(self.takes):
-            for start in window_starts(take.n_frames, config.window, config.stride):
-                raw = take.pose[start : start + config.window]
-                if drop_static and is_static(raw, config.static_window_deg):
-                    self.dropped += 1
-                    continue
-                self.index.append((k, start))
+            starts = np.array(window_starts(take.n_frames, config.window, config.stride))
+            static = static_window_mask(
+                pose_windows(take.pose, config.window, config.stride),
+                rule=self.static_filter,
+                mean_pose=normalisation.mean,
+                threshold=config.static_window_deg,
+            )
+            self.dropped += int(static.sum())
+            self.index += [(k, int(start)) for start in starts[~static]]
 
     def __len__(self) -> int:
         return len(self.index)
@@ -742,7 +748,7 @@ class CamnData:
         return cls(folder, takes, split, vocabulary, speakers, normalisation)
 
     def windows(self, split: str, config: CamnConfig, *, drop_static: bool = True) -> WindowSet:
-        """Return the windows of ``split`` (near-constant ones dropped unless told otherwise)."""
+        """Return the windows of ``split``, less the static ones unless ``drop_static`` is False."""
         takes = [self.takes[s] for s in self.split.stems(split)]
         return WindowSet(
             takes,

@@ -3,7 +3,7 @@
 Same model, loss and AE-folder format as ``python -m core_model.fgd train`` (so
 ``core_model.fgd.FeatureExtractor`` loads it), but trained on the run's training split from the
 cached 15 fps poses rather than on every BVH under a folder, so val and test takes stay unseen
-and no BVH is parsed again.
+and no BVH is parsed again. Its windows go through the run's static-window filter.
 """
 
 from __future__ import annotations
@@ -39,13 +39,14 @@ def train_run_autoencoder(
     batch_size: int,
     learning_rate: float,
     seed: int,
+    static_filter: str,
     device: str | torch.device = "cpu",
     log: Callable[[str], None] = print,
 ) -> Path:
-    """Train the FGD AE on the takes' moving 34-frame windows and return the AE folder."""
+    """Train the FGD AE on the takes' non-static 34-frame windows and return the AE folder."""
     started = time.perf_counter()
     poses = [np.asarray(t.pose, dtype=np.float32) for t in takes]
-    normalisation, data = training_windows(poses)
+    normalisation, data, dropped = training_windows(poses, static_filter=static_filter)
     if data.shape[0] < 2:
         raise ValueError(f"only {data.shape[0]} moving training windows: too few for an FGD AE")
     autoencoder_fit_and_save(
@@ -61,8 +62,15 @@ def train_run_autoencoder(
         seed=seed,
         started=started,
         device=device,
-        notes={"trained_by": "core_model.camn (training split only)"},
+        notes={
+            "trained_by": "core_model.camn (training split only)",
+            "static_filter": static_filter,
+            "dropped_static_windows": dropped,
+        },
     )
     out = Path(out_dir)
-    log(f"FGD autoencoder: {data.shape[0]} windows, {epochs} epochs -> {out}")
+    log(
+        f"FGD autoencoder: {data.shape[0]} windows ({dropped} static dropped, {static_filter} "
+        f"filter), {epochs} epochs -> {out}"
+    )
     return out

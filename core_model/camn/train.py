@@ -418,7 +418,15 @@ def _train(
         init_state = load_checkpoint(source)
         init_config, base_vocabulary, normalisation, speakers = run_metadata(init_state)
         # The architecture is the init run's; the training settings are this run's.
-        keep = {"epochs", "lr", "d_lr", "batch_size", "adv_warmup_epochs", "fgd_epochs"}
+        keep = {
+            "epochs",
+            "lr",
+            "d_lr",
+            "batch_size",
+            "adv_warmup_epochs",
+            "fgd_epochs",
+            "static_filter",
+        }
         config = init_config.replace(**{k: getattr(config, k) for k in keep})
         say(f"fine-tuning from {source}")
     elif latest_checkpoint(out) is not None:
@@ -525,6 +533,7 @@ def _train(
                 "init": None if init is None else str(init),
                 "takes": {s: len(data.split.stems(s)) for s in ("train", "val", "test")},
                 "windows": {"train": len(train_windows), "val": len(val_windows)},
+                "static_filter": train_windows.static_filter,
                 "dropped_static_windows": {
                     "train": train_windows.dropped,
                     "val": val_windows.dropped,
@@ -737,6 +746,7 @@ def _fgd_extractor(
                     batch_size=config.fgd_batch_size,
                     learning_rate=config.fgd_lr,
                     seed=config.seed,
+                    static_filter=config.static_filter,
                     device=device,
                     log=say,
                 )

@@ -1,9 +1,11 @@
-"""``python -m core_model.fgd train --data DIR --out AE_DIR [--epochs N]``."""
+"""``python -m core_model.fgd train --data DIR --out AE_DIR [--epochs N] [--static-filter RULE]``."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from core_model.fgd.data import DEFAULT_STATIC_FILTER, STATIC_FILTERS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -17,6 +19,13 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--batch-size", type=int, default=256)
     train.add_argument("--lr", type=float, default=1e-3)
     train.add_argument("--seed", type=int, default=2021)
+    train.add_argument(
+        "--static-filter",
+        choices=STATIC_FILTERS,
+        default=DEFAULT_STATIC_FILTER,
+        help="training windows dropped as static: frozen (barely moving, the default), "
+        "reference (near the data's mean pose, the reference code's rule) or none",
+    )
     args = parser.parse_args(argv)
 
     from core_model.fgd.train import train_autoencoder
@@ -29,6 +38,7 @@ def main(argv: list[str] | None = None) -> int:
             batch_size=args.batch_size,
             learning_rate=args.lr,
             seed=args.seed,
+            static_filter=args.static_filter,
         )
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)

@@ -19,8 +19,14 @@ from core_model.skeleton import BEAT_TRAIN_JOINTS, has_joints
 WINDOW = 34
 STRIDE = 10
 FEATURE_DIM = 300
-# The reference drops near-constant training windows: mean |x - window mean| below 0.02 degrees.
+# The reference's threshold on the mean absolute deviation of a training window (degrees).
 STATIC_WINDOW_DEG = 0.02
+# Which training windows count as static (docs/camn.md, "Static windows"):
+#   frozen    - mean |x - the window's own mean| < threshold: the window barely moves (default);
+#   reference - mean |x - the dataset's mean pose| < threshold: the reference code's rule;
+#   none      - keep every window.
+STATIC_FILTERS: tuple[str, ...] = ("frozen", "reference", "none")
+DEFAULT_STATIC_FILTER = "frozen"
 # Dims that never move (zeroed channels) get std 1, so normalising them gives 0, not inf.
 _MIN_STD = 1e-6
 
@@ -124,10 +130,28 @@ def windows(frames: np.ndarray, window: int = WINDOW, stride: int = STRIDE) -> n
     return np.ascontiguousarray(view.transpose(0, 2, 1))
 
 
-def moving_window_mask(batch: np.ndarray) -> np.ndarray:
-    """Return a mask of the windows that are not near-constant (the reference's training filter)."""
-    deviation = np.abs(batch - batch.mean(axis=1, keepdims=True)).mean(axis=(1, 2))
-    return deviation >= STATIC_WINDOW_DEG
+def static_window_mask(
+    batch: np.ndarray,
+    *,
+    rule: str = DEFAULT_STATIC_FILTER,
+    mean_pose: np.ndarray | None = None,
+    threshold: float = STATIC_WINDOW_DEG,
+) -> np.ndarray:
+    """Return the (N,) mask of the (N, window, D) raw-degree windows that ``rule`` drops.
+
+    ``mean_pose`` (D,) is the dataset's mean pose, which the ``reference`` rule needs.
+    """
+    if rule not in STATIC_FILTERS:
+        raise ValueError(f"static filter must be one of {', '.join(STATIC_FILTERS)}, got {rule!r}")
+    if rule == "none":
+        return np.zeros(batch.shape[0], dtype=bool)
+    if rule == "frozen":
+        centre = batch.mean(axis=1, keepdims=True)
+    elif mean_pose is None:
+        raise ValueError("the reference static filter needs the dataset's mean pose")
+    else:
+        centre = np.asarray(mean_pose, dtype=np.float64)
+    return np.abs(batch - centre).mean(axis=(1, 2)) < threshold
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,14 @@ import torch
 from torch.nn import functional
 
 from core_model.fgd.data import (
+    DEFAULT_STATIC_FILTER,
     FEATURE_DIM,
     STRIDE,
     WINDOW,
     ChannelLayout,
     Normalisation,
     load_takes,
-    moving_window_mask,
+    static_window_mask,
     windows,
     write_json,
 )
@@ -45,20 +46,28 @@ def train_autoencoder(
     learning_rate: float = 1e-3,
     width: int = 128,
     seed: int = 2021,
+    static_filter: str = DEFAULT_STATIC_FILTER,
     log: Callable[[str], None] = print,
 ) -> dict[str, object]:
-    """Train on every BVH take under ``data_dir``, write the AE folder and return its summary."""
+    """Train on every BVH take under ``data_dir``, write the AE folder and return its summary.
+
+    ``static_filter`` picks the training windows dropped as static (``frozen``, ``reference``
+    or ``none``; see :func:`core_model.fgd.data.static_window_mask`).
+    """
     if epochs < 1:
         raise ValueError(f"epochs must be >= 1, got {epochs}")
     started = time.perf_counter()
     takes, layout, names = load_takes(data_dir)
-    normalisation, data = training_windows(takes)
+    normalisation, data, dropped = training_windows(takes, static_filter=static_filter)
     if data.shape[0] == 0:
         raise ValueError(
             f"{data_dir}: no moving {WINDOW}-frame windows at {TRAIN_FPS} fps "
             f"(takes need at least {WINDOW / TRAIN_FPS:.2f} s of motion)"
         )
-    log(f"{len(takes)} takes, {data.shape[0]} windows of {WINDOW} x {layout.dims} ({layout.kind})")
+    log(
+        f"{len(takes)} takes, {data.shape[0]} windows of {WINDOW} x {layout.dims} ({layout.kind}); "
+        f"{dropped} static windows dropped ({static_filter} filter)"
+    )
     return autoencoder_fit_and_save(
         data,
         normalisation,
@@ -72,14 +81,28 @@ def train_autoencoder(
         seed=seed,
         started=started,
         on_epoch=lambda epoch, loss: log(f"epoch {epoch}/{epochs}: loss {loss:.4f}"),
+        notes={"static_filter": static_filter, "dropped_static_windows": dropped},
     )
 
 
-def training_windows(poses: Sequence[np.ndarray]) -> tuple[Normalisation, np.ndarray]:
-    """Return the statistics of the poses and their moving 34-frame windows, normalised."""
+def training_windows(
+    poses: Sequence[np.ndarray], *, static_filter: str = DEFAULT_STATIC_FILTER
+) -> tuple[Normalisation, np.ndarray, int]:
+    """Return the poses' statistics, their kept 34-frame windows (normalised) and the drop count.
+
+    The ``reference`` filter compares each window with the mean pose of these training frames
+    (the reference uses its whole dataset's, validation and test included).
+    """
     normalisation = Normalisation.fit(poses)
-    raw = np.concatenate([windows(p, WINDOW, STRIDE) for p in poses])
-    return normalisation, normalisation.apply(raw[moving_window_mask(raw)])
+    kept = []
+    dropped = 0
+    # Take by take, so that only one take's windows are ever in float64.
+    for pose in poses:
+        raw = windows(pose, WINDOW, STRIDE)
+        static = static_window_mask(raw, rule=static_filter, mean_pose=normalisation.mean)
+        dropped += int(static.sum())
+        kept.append(normalisation.apply(raw[~static]))
+    return normalisation, np.concatenate(kept), dropped
 
 
 def autoencoder_fit_and_save(

@@ -55,6 +55,8 @@ def test_cli_writes_an_ae_folder(ae_dir, takes):
     # 6 s at 15 fps = 90 frames -> (90 - 34) // 10 + 1 = 6 windows per take.
     assert manifest["training"]["windows"] == 12
     assert manifest["training"]["epochs"] == 2
+    assert manifest["training"]["static_filter"] == "frozen"
+    assert manifest["training"]["dropped_static_windows"] == 0
     assert len(manifest["training"]["loss"]) == 2
     assert all(np.isfinite(manifest["training"]["loss"]))
     with np.load(ae_dir / "normalisation.npz") as stats:
@@ -148,6 +150,98 @@ def test_non_beat_skeleton_trains_on_all_rotation_channels(tmp_path):
     assert extractor.dims == 9
     features = extractor.motion_features(small_skeleton_motion(150, seed=3))
     assert features.shape == (5, 300) and np.isfinite(features).all()  # 75 frames at 15 fps
+
+
+def static_by_loop(windows, centre_of, threshold=0.02):
+    """Whether each window's mean |x - centre| is below the threshold, one window at a time."""
+    flags = []
+    for window in windows:
+        window = np.asarray(window, dtype=np.float64)
+        centre = centre_of(window)
+        total = 0.0
+        for frame in window:
+            for value, c in zip(frame, centre, strict=True):
+                total += abs(value - c)
+        flags.append(total / window.size < threshold)
+    return flags
+
+
+def test_static_window_mask_rules():
+    from core_model.fgd.data import static_window_mask
+
+    rng = np.random.default_rng(0)
+    mean_pose = np.arange(5) * 3.0
+    moving = mean_pose + np.cumsum(rng.normal(size=(34, 5)), axis=0)
+    frozen_away = np.tile(mean_pose + 10, (34, 1))
+    at_mean = mean_pose + 0.001 * rng.normal(size=(34, 5))
+    # Near the mean pose on average (0.015) but not frozen: 4 frames step 0.1275 away, so
+    # its deviation from its own mean is 2 * (4/34) * (30/34) * 0.1275 = 0.026.
+    excursion = np.tile(mean_pose, (34, 1))
+    excursion[:4] += 0.1275
+    batch = np.stack([moving, frozen_away, at_mean, excursion])
+
+    frozen = static_window_mask(batch, rule="frozen")
+    reference = static_window_mask(batch, rule="reference", mean_pose=mean_pose)
+    assert frozen.tolist() == static_by_loop(batch, lambda w: w.mean(axis=0))
+    assert reference.tolist() == static_by_loop(batch, lambda w: mean_pose)
+    assert frozen.tolist() == [False, True, True, False]
+    assert reference.tolist() == [False, False, True, True]
+    assert not static_window_mask(batch, rule="none").any()
+    with pytest.raises(ValueError, match="mean pose"):
+        static_window_mask(batch, rule="reference")
+    with pytest.raises(ValueError, match="frozen, reference, none"):
+        static_window_mask(batch, rule="window")
+
+
+@pytest.mark.parametrize(("rule", "dropped"), [("frozen", 4), ("reference", 2), ("none", 0)])
+def test_training_windows_drop_by_the_rule_with_the_training_mean(rule, dropped):
+    from core_model.fgd.data import windows
+    from core_model.fgd.train import training_windows
+
+    rng = np.random.default_rng(1)
+    mean_pose = np.arange(6) * 3.0
+    walk = np.cumsum(rng.normal(size=(50, 6)), axis=0)
+    # Each take averages to mean_pose, so the training frames' mean pose is mean_pose.
+    moving = np.concatenate([mean_pose + walk, mean_pose - walk])  # 7 moving windows
+    frozen_away = np.concatenate([np.tile(mean_pose + 5, (40, 1)), np.tile(mean_pose - 5, (40, 1))])
+    at_mean = np.tile(mean_pose, (50, 1))  # 2 windows, frozen and on the mean pose
+    poses = [p.astype(np.float32) for p in (moving, frozen_away, at_mean)]
+
+    normalisation, data, count = training_windows(poses, static_filter=rule)
+    all_frames = np.concatenate(poses).astype(np.float64)
+    np.testing.assert_allclose(normalisation.mean, mean_pose, atol=1e-5)
+    kept = []
+    centre_of = {
+        "frozen": lambda w: w.mean(axis=0),
+        "reference": lambda w: all_frames.mean(axis=0),
+        "none": lambda w: np.full(6, np.inf),
+    }[rule]
+    for pose in poses:
+        raw = windows(pose)
+        kept += [
+            w for w, static in zip(raw, static_by_loop(raw, centre_of), strict=True) if not static
+        ]
+    assert count == dropped == 14 - len(kept)
+    np.testing.assert_allclose(data, normalisation.apply(np.stack(kept)), rtol=1e-6)
+
+
+def test_cli_static_filter_is_recorded(tmp_path, capsys):
+    from core_model.fgd.__main__ import main
+
+    data = tmp_path / "takes"
+    data.mkdir()
+    write_bvh(small_skeleton_motion(240, seed=1), data / "a.bvh")
+    still = small_skeleton_motion(200, seed=2)
+    write_bvh(dataclasses.replace(still, frames=np.tile(still.frames[0], (200, 1))), data / "b.bvh")
+    for rule, dropped in (("frozen", 7), ("reference", 0)):
+        out = tmp_path / rule
+        args = ["train", "--data", str(data), "--out", str(out), "--epochs", "1"]
+        assert main([*args, "--static-filter", rule]) == 0
+        training = json.loads((out / "autoencoder.json").read_text())["training"]
+        assert training["static_filter"] == rule
+        assert training["dropped_static_windows"] == dropped
+        assert training["windows"] == 16 - dropped  # 9 + 7 windows at 15 fps
+    assert "7 static windows dropped (frozen filter)" in capsys.readouterr().out
 
 
 def test_metrics_and_fgd_do_not_import_torch():

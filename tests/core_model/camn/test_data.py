@@ -261,30 +261,85 @@ def test_second_build_reads_from_the_cache(beat_folder, tmp_path, monkeypatch):
         os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
 
 
-def test_static_windows_are_dropped():
+def static_starts_by_loop(pose, centre_of, *, window=34, stride=10, threshold=0.02):
+    """The first frames of the windows whose mean |pose - centre| is below the threshold."""
+    starts = []
+    for start in range(0, pose.shape[0] - window + 1, stride):
+        frames = pose[start : start + window].astype(np.float64)
+        centre = centre_of(frames)
+        total = 0.0
+        for frame in frames:
+            total += float(np.abs(frame - centre).sum())
+        if total / frames.size < threshold:
+            starts.append(start)
+    return starts
+
+
+def _take_with_static_stretches() -> tuple[TakeArrays, np.ndarray]:
+    """A take frozen away from the mean pose, then moving, then held at the mean pose."""
     rng = np.random.default_rng(0)
-    pose = np.cumsum(rng.normal(size=(100, 141)), axis=0).astype(np.float32)
-    pose[:44] = pose[0] + 0.001 * rng.normal(size=(44, 141)).astype(np.float32)
+    mean_pose = rng.uniform(-30, 30, 141)
+    pose = np.empty((154, 141))
+    pose[:44] = mean_pose + 10 + 0.001 * rng.normal(size=(44, 141))
+    pose[44:100] = pose[43] + np.cumsum(rng.normal(size=(56, 141)), axis=0)
+    pose[100:] = mean_pose + 0.001 * rng.normal(size=(54, 141))
     take = TakeArrays(
         stem="2_scott_0_10_10",
-        pose=pose,
-        audio=np.zeros(100 * 16000 // 15, dtype=np.float32),
-        facial=np.zeros((100, 51), dtype=np.float32),
-        word_index=np.full(100, -1, dtype=np.int32),
+        pose=pose.astype(np.float32),
+        audio=np.zeros(154 * 16000 // 15, dtype=np.float32),
+        facial=np.zeros((154, 51), dtype=np.float32),
+        word_index=np.full(154, -1, dtype=np.int32),
         words=[],
-        sem=np.zeros(100, dtype=np.float32),
-        emo=np.zeros(100, dtype=np.int64),
+        sem=np.zeros(154, dtype=np.float32),
+        emo=np.zeros(154, dtype=np.int64),
         rotation_channels=[],
     )
+    return take, mean_pose
+
+
+@pytest.mark.parametrize(
+    ("rule", "expected"),
+    [
+        # Frozen windows wherever they are: the first stretch and the one at the mean pose.
+        ("frozen", [0, 10, 100, 110, 120]),
+        # Only windows on the dataset's mean pose: the frozen stretch away from it stays.
+        ("reference", [100, 110, 120]),
+        ("none", []),
+    ],
+)
+def test_static_filter_drops_exactly_its_windows(rule, expected):
     from core_model.camn.data import Normalisation
 
-    stats = Normalisation.fit([take])
-    args = (TINY, Vocabulary(["<pad>", "<sos>", "<eos>", "<unk>"]), SpeakerMap(), stats)
-    kept = WindowSet([take], *args, drop_static=True)
-    every = WindowSet([take], *args, drop_static=False)
-    assert len(every) == 7
-    assert [start for _, start in kept.index] == [20, 30, 40, 50, 60]
-    assert kept.dropped == 2
+    take, mean_pose = _take_with_static_stretches()
+    stats = Normalisation(mean=mean_pose, std=np.ones(141))
+    config = TINY.replace(static_filter=rule)
+    vocabulary = Vocabulary(["<pad>", "<sos>", "<eos>", "<unk>"])
+    kept = WindowSet([take], config, vocabulary, SpeakerMap(), stats, drop_static=True)
+    centre_of = {
+        "frozen": lambda frames: frames.mean(axis=0),
+        "reference": lambda frames: mean_pose,
+        "none": None,
+    }[rule]
+    by_loop = [] if centre_of is None else static_starts_by_loop(take.pose, centre_of)
+    assert by_loop == expected
+    all_starts = list(range(0, 121, 10))
+    assert [start for _, start in kept.index] == [s for s in all_starts if s not in expected]
+    assert kept.dropped == len(expected) and kept.static_filter == rule
+    every = WindowSet([take], config, vocabulary, SpeakerMap(), stats, drop_static=False)
+    assert len(every) == 13 and every.dropped == 0 and every.static_filter == "none"
+
+
+def test_reference_filter_uses_the_training_splits_mean_pose(data):
+    """The reference's centre is its dataset's bvh_mean; here the training split's mean."""
+    config = TINY.replace(static_filter="reference", static_window_deg=1.5)
+    windows = data.windows("val", config)
+    take = data.takes[VAL[0]]
+    train_mean = np.concatenate([data.takes[s].pose for s in TRAIN]).astype(np.float64).mean(0)
+    expected = static_starts_by_loop(take.pose, lambda frames: train_mean, threshold=1.5)
+    # A threshold this high drops some demo windows (the reference's 0.02 drops none of them).
+    assert 0 < len(expected) < len(windows) + len(expected)
+    assert windows.dropped == len(expected)
+    assert not {start for _, start in windows.index} & set(expected)
 
 
 SPLITS = {

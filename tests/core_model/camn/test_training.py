@@ -130,6 +130,8 @@ def test_cli_run_writes_checkpoints_history_and_plot(tiny_run):
     assert [e["epoch"] for e in history["epochs"]] == [1, 2]
     assert history["selection"] == "val_fgd"
     assert history["takes"] == {"train": 2, "val": 1, "test": 0}
+    assert history["static_filter"] == "frozen"
+    assert history["dropped_static_windows"] == {"train": 0, "val": 0}
     first, second = history["epochs"]
     # tiny warms up for 1 epoch: then the discriminator trains and the generator loss has the term.
     assert not first["adversarial"] and "adv" not in first["train"]
@@ -224,3 +226,16 @@ def test_progress_callback_can_stop_a_run(beat_folder, tmp_path, tiny_run):
             log=lambda message: None,
         )
     assert latest_checkpoint(tmp_path / "stopped").name == "epoch_0001.pt"
+
+
+def test_static_filter_option_reaches_the_run_and_its_autoencoder(beat_folder, tmp_path, tiny_run):
+    from core_model.camn.__main__ import main
+
+    out = tmp_path / "reference"
+    args = ["train", "--data", str(beat_folder), "--out", str(out), "--epochs", "1", "--quiet"]
+    cache = ["--cache-dir", str(tiny_run / "cache")]
+    assert main([*args, *cache, "--static-filter", "reference"]) == 0
+    assert json.loads((out / "config.json").read_text())["static_filter"] == "reference"
+    assert json.loads((out / "history.json").read_text())["static_filter"] == "reference"
+    fgd = json.loads((out / "fgd_ae" / "autoencoder.json").read_text())["training"]
+    assert fgd["static_filter"] == "reference" and fgd["dropped_static_windows"] == 0
