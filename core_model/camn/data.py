@@ -456,7 +456,7 @@ class Split:
 def split_takes(stems: Iterable[str]) -> Split:
     """Return a deterministic train/val/test split of ``stems``.
 
-    BEAT's rule (beat-reference §5.2) for the stems it covers; the others 10:1:1 per speaker
+    BEAT's rule (``beat_split``, docs/camn.md) for the stems it covers; the others 10:1:1 per speaker
     in sorted order (at least one val take for a speaker with 2 takes, one test take from 3).
     If that leaves val empty while train has two or more takes, train's last take moves to val
     ("borrowed") so that model selection has held-out data; likewise test from three.

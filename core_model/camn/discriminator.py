@@ -1,6 +1,6 @@
 """The reference's ConvDiscriminator (torch): 3 convs, a BiLSTM, a per-frame and a per-window linear.
 
-Sizes as beat-reference §4.7 (343,390 parameters in the ``beat`` config). It returns a logit
+Sizes as the reference (343,390 parameters in the ``beat`` config). It returns a logit
 per window (the reference applies the sigmoid inside; the losses use log-sigmoid instead, which
 is the same probability without overflow). The frame count of the last linear follows the
 window length instead of the reference's hard-coded 28.

@@ -5,7 +5,8 @@ seeded with the take's first 4 ground-truth poses, every later one with the last
 generated so far, and the overlapping frames are cross-faded linearly from the old window to
 the new one. The last window is aligned to the take's end (a longer overlap, also
 cross-faded). Every window is as long as the training windows, so the model never runs on the
-long sequences that make the reference freeze after ~30 s.
+long sequences on which the reference is reported to freeze after ~30 s (upstream issue #63;
+that one pass over a whole take causes it is our hypothesis, not an established cause).
 
 The BVH is the take's own skeleton (hierarchy copied from ``read_bvh``) at 15 fps, the model's
 rate, by default; ``fps`` resamples it (e.g. to the take's 120 fps) by linear interpolation of

@@ -1,7 +1,7 @@
 """The CaMN generator (torch): encoders, cascaded fusion, body then hands BiLSTM decoders.
 
-Layer for layer the reference ``models/camn.py`` (beat-reference §4.3-4.5) with its sizes in the
-``beat`` config, except where the reference is broken: every branch is optional (removed
+Layer for layer the reference ``models/camn.py`` (docs/camn.md, "Architecture") with its sizes
+in the ``beat`` config, except where the reference is broken: every branch is optional (removed
 branches have no parameters and the fusion and decoder input sizes shrink to match), the
 output layout comes from the skeleton's joint lists rather than hard-coded slices, and nothing
 assumes CUDA.
@@ -336,7 +336,7 @@ def parameter_count(module: nn.Module | None) -> int:
 
 
 def parameter_breakdown(model: CaMN) -> list[tuple[str, int]]:
-    """Return (module, parameters) rows in the order of beat-reference §4.9; absent ones are 0."""
+    """Return (module, parameters) rows, the fusion MLPs last; absent modules count 0."""
     rows = [
         ("WavEncoder", model.audio_encoder),
         ("Face encoder", model.face_encoder),

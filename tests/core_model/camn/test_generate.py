@@ -112,7 +112,7 @@ def test_windows_are_seeded_with_the_last_generated_frames_and_cross_faded():
 
 
 def test_a_two_minute_take_keeps_moving_to_the_end(tmp_path):
-    """The reference freezes after ~30 s in one pass; chained windows do not."""
+    """Chained windows keep moving (the reference is reported to freeze after ~30 s, issue #63)."""
     make_demo_data(tmp_path, takes=1, seconds=120.0, seed=3, raters=1)
     stem = next(tmp_path.glob("*.bvh")).stem
     take = load_take(tmp_path, stem)

@@ -15,7 +15,7 @@ from core_model.camn.model import CaMN, TemporalBlock, parameter_breakdown, para
 from core_model.skeleton import BEAT_BODY_JOINTS, BEAT_TRAIN_JOINTS
 
 REFERENCE_TOTAL = 16_365_225
-# beat-reference §4.9, computed from the layer definitions.
+# The reference's counts per module, computed from its layer definitions (docs/camn.md).
 REFERENCE_BREAKDOWN = {
     "WavEncoder": 833_280,
     "Face encoder": 23_872,
