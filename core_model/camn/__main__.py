@@ -1,9 +1,10 @@
-"""``python -m core_model.camn params|train|generate`` (see docs/camn.md).
+"""``python -m core_model.camn config|params|prepare|train|generate`` (see docs/camn.md).
 
-params   --config beat|tiny [--ablation NAME ...] [--vocab-size N]
-train    --config tiny|beat --data DIR --out RUN_DIR [--epochs N] [--resume] [--init RUN_DIR]
-         [--device cpu|cuda] [--fgd AE_DIR] [--cache-dir DIR] [--word-vectors FILE.vec]
-         [--static-filter frozen|reference|none] [--text-conv-init pytorch|normal] ...
+config   --config beat|beat_recipe|tiny [--ablation NAME ...] [--json | --markdown]
+params   --config beat|beat_recipe|tiny [--ablation NAME ...] [--vocab-size N]
+train    --config tiny|beat|beat_recipe --data DIR --out RUN_DIR [--epochs N] [--resume]
+         [--init RUN_DIR] [--device cpu|cuda] [--fgd AE_DIR] [--cache-dir DIR]
+         [--word-vectors FILE.vec] [--static-filter frozen|reference|none] ...
 generate --run RUN_DIR --take PATH_OR_STEM [--data DIR] --out OUT.bvh [--fps 15|take|N]
 """
 
@@ -18,6 +19,7 @@ from core_model.camn.config import (
     CONFIGS,
     SEMANTIC_WEIGHTING_MODES,
     TEXT_CONV_INITS,
+    config_sources,
     get_config,
 )
 from core_model.fgd.data import STATIC_FILTERS
@@ -39,6 +41,34 @@ def _config_from(args: argparse.Namespace):
         if value is not None:
             changes[key] = value
     return get_config(args.config, ablations=args.ablation or [], **changes)
+
+
+def _shown(value: object) -> str:
+    if isinstance(value, list | tuple):
+        return ", ".join(_shown(v) for v in value) if value else "none"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def _config(args: argparse.Namespace) -> int:
+    config = get_config(args.config, ablations=args.ablation or [])
+    values = config.to_dict()
+    sources = config_sources(args.config, ablations=args.ablation or [])
+    if args.json:
+        rows = {key: {"value": value, "source": sources[key]} for key, value in values.items()}
+        print(json.dumps({"config": config.name, "fields": rows}, indent=2))
+    elif args.markdown:
+        print(f"| field | `{config.name}` | source |")
+        print("|---|---|---|")
+        for key, value in values.items():
+            print(f"| `{key}` | {_shown(value)} | {sources[key]} |")
+    else:
+        width = max(len(key) for key in values) + 2
+        column = max(len(_shown(value)) for value in values.values()) + 2
+        for key, value in values.items():
+            print(f"{key:<{width}}{_shown(value):<{column}}{sources[key]}")
+    return 0
 
 
 def _params(args: argparse.Namespace) -> int:
@@ -142,6 +172,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     commands = parser.add_subparsers(dest="command", required=True)
 
+    config = commands.add_parser("config", help="print a config's values and their sources")
+    config.add_argument("--config", choices=sorted(CONFIGS), default="beat")
+    config.add_argument(
+        "--ablation", action="append", choices=sorted(ABLATIONS), help="as for train"
+    )
+    shown = config.add_mutually_exclusive_group()
+    shown.add_argument("--json", action="store_true", help="field -> value and source")
+    shown.add_argument("--markdown", action="store_true", help="a table (as in docs/camn.md)")
+
     params = commands.add_parser("params", help="print the parameter count per module")
     _add_config_options(params, default="beat")
     params.add_argument(
@@ -192,7 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     generate.add_argument("--cache-dir", help="parsed-take cache (default: RUN_DIR/cache)")
 
     args = parser.parse_args(argv)
-    handlers = {"params": _params, "prepare": _prepare, "train": _train, "generate": _generate}
+    handlers = {
+        "config": _config,
+        "params": _params,
+        "prepare": _prepare,
+        "train": _train,
+        "generate": _generate,
+    }
     try:
         return handlers[args.command](args)
     except (ValueError, OSError) as error:

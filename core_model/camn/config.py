@@ -1,7 +1,9 @@
-"""CaMN configurations: ``beat`` (the reference sizes, ~16.4 M parameters) and ``tiny`` (tests).
+"""CaMN configurations: ``beat`` (the reference sizes, ~16.4 M parameters), ``beat_recipe``
+(``beat`` with the maintainer's adversarial weight) and ``tiny`` (tests).
 
 Pure data, no torch. Every ablation of the paper's Table 5 is a named set of overrides
-(:data:`ABLATIONS`) that removes the branch from the model, not only its input.
+(:data:`ABLATIONS`) that removes the branch from the model, not only its input. Where each
+value comes from is data too (:func:`config_sources`, ``python -m core_model.camn config``).
 """
 
 from __future__ import annotations
@@ -187,7 +189,11 @@ TINY = CamnConfig(
     fgd_batch_size=64,
 )
 
-CONFIGS: dict[str, CamnConfig] = {"beat": BEAT, "tiny": TINY}
+# The maintainer's account of the paper run (upstream issue #14): "adam, lr 5e-4, batchsize
+# 256, no adv epochs 40, adv weight 0.5". ``beat`` already has all of it but the weight.
+BEAT_RECIPE = BEAT.replace(name="beat_recipe", adv_weight=0.5)
+
+CONFIGS: dict[str, CamnConfig] = {"beat": BEAT, "beat_recipe": BEAT_RECIPE, "tiny": TINY}
 
 # Table 5 of the paper: each ablation removes one branch (or the cascade, or the weighting).
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -226,3 +232,124 @@ def apply_ablations(config: CamnConfig, ablations: tuple[str, ...] | list[str]) 
         return config
     recorded = tuple(dict.fromkeys((*config.ablations, *ablations)))
     return config.replace(ablations=recorded, **changes)
+
+
+# --- provenance ----------------------------------------------------------------------------
+# Where each value comes from. "The reference" is the public BEAT (ECCV 2022) code: its shipped
+# CaMN yaml (configs/camn_beat_4english_15_141.yaml), the defaults of its utils/config.py (for
+# keys the yaml leaves out), and its model, loss and data code; "the recipe" is the
+# maintainer's account of the paper run in upstream issue #14; "ours" is this project's choice.
+_YAML = "shipped yaml"
+_DEFAULT = "utils/config.py default"
+_CODE = "reference code"
+_RECIPE = "recipe (upstream issue #14)"
+_OURS = "ours"
+
+BEAT_SOURCES: dict[str, str] = {
+    "name": f"{_OURS}: the config's name",
+    "pose_dims": f"{_YAML}: pose_dims 141 (47 joints x 3 Euler angles)",
+    "fps": f"{_DEFAULT}: pose_fps 15",
+    "window": f"{_DEFAULT}: pose_length 34",
+    "stride": f"{_DEFAULT}: stride 10",
+    "seed_frames": f"{_DEFAULT}: pre_frames 4",
+    "sample_rate": f"{_DEFAULT}: audio_fps 16000 (the yaml's wave16k audio)",
+    "use_audio": f"{_CODE}: every branch is built; the ablations of the paper's Table 5 drop one",
+    "audio_channels": f"{_CODE}: WavEncoder widths 32-32-32-64-64 (models/camn.py)",
+    "audio_f": f"{_YAML}: audio_f 128",
+    "use_text": f"{_CODE}: every branch is built",
+    "vocab_size": f"{_YAML}: word_index_num 5793 (4 speakers); a run uses its own vocabulary",
+    "word_dims": f"{_YAML}: word_dims 300 (fastText vectors)",
+    "text_channels": f"{_YAML}: hidden_size 256, which the reference's TCN uses as its width",
+    "text_layers": f"{_DEFAULT}: n_layer 4, which the reference's TCN uses as its depth",
+    "text_kernel": f"{_CODE}: TCN kernel 2 (TextEncoderTCN)",
+    "word_f": f"{_YAML}: word_f 128",
+    "embedding_dropout": f"{_CODE}: emb_dropout 0.1 (TextEncoderTCN)",
+    "text_conv_init": (
+        f"{_CODE}: its effective initialisation (weight norm discards its N(0, 0.01)); "
+        "'normal' applies N(0, 0.01)"
+    ),
+    "use_face": f"{_CODE}: every branch is built",
+    "facial_dims": f"{_YAML}: facial_dims 51",
+    "facial_f": f"{_YAML}: facial_f 32",
+    "use_speaker": f"{_CODE}: every branch is built",
+    "speakers": f"{_YAML}: speaker_dims 30; a run uses its own count",
+    "speaker_f": f"{_YAML}: speaker_f 8",
+    "use_emotion": f"{_CODE}: every branch is built",
+    "emotions": f"{_DEFAULT}: emotion_dims 8",
+    "emotion_f": f"{_YAML}: emotion_f 8",
+    "emotion_tail_channels": f"{_CODE}: emotion conv tail 8-16-16 (models/camn.py)",
+    "fusion_cascade": f"{_CODE}: CaMN's fusion MLPs (the no_cascade ablation drops them)",
+    "body_to_hands": f"{_CODE}: the body output feeds the hands decoder",
+    "fusion_hidden": f"{_CODE}: hidden_size // 2",
+    "hidden_size": f"{_YAML}: hidden_size 256",
+    "n_layers": f"{_DEFAULT}: n_layer 4",
+    "out_hidden": f"{_CODE}: hidden_size // 2",
+    "dropout": f"{_DEFAULT}: dropout_prob 0.3",
+    "d_channels": f"{_CODE}: ConvDiscriminator convs 16-8-8",
+    "d_hidden": f"{_CODE}: ConvDiscriminator LSTM hidden 64",
+    "d_layers": f"{_CODE}: ConvDiscriminator LSTM 4 layers",
+    "semantic_weighting": f"{_CODE}: target and output x (1 + s) before the loss (camn_trainer.py)",
+    "rec_weight": f"{_YAML}: rec_weight 500",
+    "adv_weight": (
+        f"{_YAML}: adv_weight 0.1; the recipe pairs the 40-epoch warm-up with 0.5 (beat_recipe)"
+    ),
+    "huber_beta": f"{_CODE}: HuberLoss beta 0.1 (loss_factory.py)",
+    "adv_warmup_epochs": (
+        f"{_RECIPE}: no adv epochs 40 (the yaml's 200 of 100 epochs never starts it); "
+        "the recipe uses adv weight 0.5 with it"
+    ),
+    "batch_size": f"{_YAML}: batch_size 256 (the recipe agrees)",
+    "epochs": f"{_YAML}: epochs 100",
+    "lr": (
+        f"{_DEFAULT}: lr_base 2.5e-4 x the yaml's batch 256 / 128 = 5e-4, the effective "
+        "rate (optim_factory.py; the recipe agrees)"
+    ),
+    "d_lr": f"{_DEFAULT}: the effective 5e-4 x d_lr_weight 0.2",
+    "betas": f"{_DEFAULT}: opt_betas 0.5, 0.999",
+    "grad_norm": f"{_YAML}: grad_norm 200 (generator only)",
+    "seed": f"{_DEFAULT}: random_seed 2021",
+    "static_filter": (
+        f"{_OURS}: drops frozen windows; the reference's rule (dataset mean pose) is 'reference'"
+    ),
+    "static_window_deg": f"{_CODE}: threshold 0.02 of its static-window test (beat.py)",
+    "fgd_width": f"{_OURS}: a small FGD autoencoder that trains on a CPU",
+    "fgd_epochs": f"{_OURS}: 30 epochs of the small autoencoder (the reference's trains 140)",
+    "fgd_batch_size": f"{_OURS}: the reference's autoencoder batch (256)",
+    "fgd_lr": f"{_OURS}: Adam at 1e-3 (the reference's autoencoder: 2.4e-4)",
+    "ablations": f"{_OURS}: none (the paper's Table 5 ablations are opt-in)",
+}
+
+_RECIPE_SOURCES: dict[str, str] = {
+    "name": f"{_OURS}: the config's name",
+    "adv_weight": f"{_RECIPE}: adv weight 0.5 (the shipped yaml has 0.1)",
+    "adv_warmup_epochs": f"{_RECIPE}: no adv epochs 40, with adv weight 0.5",
+}
+
+_TINY_REASON = f"{_OURS}: small enough to train in seconds on a CPU (the tests train it)"
+_TINY_SOURCES: dict[str, str] = {
+    "name": f"{_OURS}: the config's name",
+    "adv_warmup_epochs": f"{_OURS}: 1, so that a 2-epoch run has an adversarial epoch",
+    "epochs": f"{_OURS}: 2, a test run",
+    "lr": f"{_OURS}: larger steps for a few epochs of a small model",
+    "d_lr": f"{_OURS}: larger steps for a few epochs of a small model",
+}
+
+
+def config_sources(name: str, *, ablations: tuple[str, ...] | list[str] = ()) -> dict[str, str]:
+    """Return field -> where its value comes from, for the named config with ``ablations``."""
+    config = get_config(name, ablations=ablations)
+    sources = dict(BEAT_SOURCES)
+    if name == "beat_recipe":
+        sources.update(_RECIPE_SOURCES)
+    elif name == "tiny":
+        for key in BEAT_SOURCES:
+            if getattr(TINY, key) != getattr(BEAT, key):
+                sources[key] = _TINY_SOURCES.get(key, _TINY_REASON)
+    base = CONFIGS[name]
+    for ablation in ablations:
+        for key in ABLATIONS[ablation]:
+            if getattr(config, key) != getattr(base, key):
+                sources[key] = f"ablation {ablation} (the paper's Table 5)"
+    if config.ablations:
+        sources["ablations"] = "ablations asked for (the paper's Table 5)"
+    return sources
