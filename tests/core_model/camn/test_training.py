@@ -64,6 +64,50 @@ def test_discriminator_trains_only_when_adversarial(windows):
     assert _changed(d_before, discriminator)
 
 
+def test_discriminator_sees_generated_windows_alone_in_both_steps(windows):
+    """Its train-mode logits of the generated batch are the same in the D and the G step.
+
+    Batch norm normalises by the batch's statistics, so a generated batch put through the
+    discriminator together with real windows gets other logits than alone. With the
+    discriminator's learning rate 0 its weights are the same in both steps, and the
+    generated batch is the same tensor, so only batch composition could tell them apart.
+    """
+    config, train_windows = windows
+    assert config.d_layers == 1  # no dropout in the discriminator's LSTM: calls are comparable
+    torch.manual_seed(0)
+    generator, discriminator = CaMN(config), ConvDiscriminator(config)
+    g_opt = torch.optim.Adam(generator.parameters(), lr=config.lr, betas=config.betas)
+    d_opt = torch.optim.Adam(discriminator.parameters(), lr=0.0, betas=config.betas)
+    batch = next(iter(torch.utils.data.DataLoader(TorchWindows(train_windows), batch_size=8)))
+    calls = []
+    discriminator.register_forward_hook(
+        lambda module, args, logits: calls.append((args[0].detach(), logits.detach()))
+    )
+    train_step(
+        generator,
+        discriminator,
+        g_opt,
+        d_opt,
+        batch,
+        config,
+        adversarial=True,
+        device=torch.device("cpu"),
+    )
+    *d_step, (generated, g_logits) = calls  # the generator step's call comes last
+    d_logits = None
+    for inputs, logits in d_step:
+        # The discriminator step's rows that hold the generated windows, wherever they sit.
+        rows = [k for k in range(inputs.shape[0]) if torch.equal(inputs[k], generated[0])]
+        if rows:
+            d_logits = logits[rows[0] : rows[0] + generated.shape[0]]
+            assert torch.equal(inputs[rows[0] : rows[0] + generated.shape[0]], generated)
+    assert d_logits is not None
+    torch.testing.assert_close(d_logits, g_logits, rtol=1e-6, atol=1e-6)
+    # The real batch differs from the generated one, so mixing them would change the logits.
+    mixed = discriminator(torch.cat([batch["pose"], generated]))[batch["pose"].shape[0] :]
+    assert (mixed - g_logits).abs().max() > 1e-4
+
+
 def test_seed_input_flags_the_seed_frames():
     pose = torch.arange(2 * 34 * 141, dtype=torch.float32).reshape(2, 34, 141)
     seed = seed_input(pose, 4)
@@ -86,6 +130,8 @@ def test_cli_run_writes_checkpoints_history_and_plot(tiny_run):
     assert [e["epoch"] for e in history["epochs"]] == [1, 2]
     assert history["selection"] == "val_fgd"
     assert history["takes"] == {"train": 2, "val": 1, "test": 0}
+    assert history["static_filter"] == "frozen"
+    assert history["dropped_static_windows"] == {"train": 0, "val": 0}
     first, second = history["epochs"]
     # tiny warms up for 1 epoch: then the discriminator trains and the generator loss has the term.
     assert not first["adversarial"] and "adv" not in first["train"]
@@ -180,3 +226,16 @@ def test_progress_callback_can_stop_a_run(beat_folder, tmp_path, tiny_run):
             log=lambda message: None,
         )
     assert latest_checkpoint(tmp_path / "stopped").name == "epoch_0001.pt"
+
+
+def test_static_filter_option_reaches_the_run_and_its_autoencoder(beat_folder, tmp_path, tiny_run):
+    from core_model.camn.__main__ import main
+
+    out = tmp_path / "reference"
+    args = ["train", "--data", str(beat_folder), "--out", str(out), "--epochs", "1", "--quiet"]
+    cache = ["--cache-dir", str(tiny_run / "cache")]
+    assert main([*args, *cache, "--static-filter", "reference"]) == 0
+    assert json.loads((out / "config.json").read_text())["static_filter"] == "reference"
+    assert json.loads((out / "history.json").read_text())["static_filter"] == "reference"
+    fgd = json.loads((out / "fgd_ae" / "autoencoder.json").read_text())["training"]
+    assert fgd["static_filter"] == "reference" and fgd["dropped_static_windows"] == 0
