@@ -87,8 +87,10 @@ def test_extractor_features(ae_dir, takes):
     assert frames.shape == (90, 141)
     np.testing.assert_allclose(extractor.features(frames), features, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(extractor.features(windows(frames)), features, rtol=1e-6, atol=1e-9)
+    # A batch of twice the windows may take another float32 kernel (summation order): equal to
+    # float32 precision for features of this size, not bit for bit.
     np.testing.assert_allclose(
-        extractor.features([frames, frames])[6:], features, rtol=1e-6, atol=1e-9
+        extractor.features([frames, frames])[6:], features, rtol=1e-5, atol=1e-6
     )
     assert extractor.features(frames, stride=1).shape == (57, 300)
     assert extractor.features(frames[:20]).shape == (0, 300)
