@@ -52,10 +52,15 @@ class TrainedModel:
     device: torch.device
 
 
-def load_trained(run_dir: str | Path, *, device: str = "cpu") -> TrainedModel:
-    """Return the run's best model (else its latest checkpoint) in eval mode on ``device``."""
+def load_trained(
+    run_dir: str | Path, *, device: str = "cpu", checkpoint: str | Path | None = None
+) -> TrainedModel:
+    """Return the run's best model (else its latest checkpoint, or ``checkpoint``) in eval mode."""
     run = Path(run_dir)
-    path = run / BEST if (run / BEST).is_file() else latest_checkpoint(run)
+    if checkpoint is not None:
+        path = Path(checkpoint)
+    else:
+        path = run / BEST if (run / BEST).is_file() else latest_checkpoint(run)
     if path is None:
         raise ValueError(f"{run}: no best.pt or checkpoint (is it a CaMN run folder?)")
     state = load_checkpoint(path)
@@ -230,13 +235,15 @@ def generate_take(
     fps: float | str | None = None,
     speaker: int | None = None,
     cache_dir: str | Path | None = None,
+    checkpoint: str | Path | None = None,
 ) -> dict[str, Any]:
     """Generate a whole take with a run's model, write it as BVH and return a summary.
 
     ``fps``: None or 15 for the model's rate, "take" for the take's own rate, or a number.
     ``speaker``: a 1-based BEAT speaker id to use instead of the take's.
+    ``checkpoint``: a file of the run to generate with instead of its best model.
     """
-    trained = load_trained(run_dir, device=device)
+    trained = load_trained(run_dir, device=device, checkpoint=checkpoint)
     folder, stem = resolve_take(take, data_dir if data_dir is not None else trained.data_dir)
     cache = Path(cache_dir) if cache_dir is not None else Path(run_dir) / "cache"
     arrays = load_take(folder, stem, cache)

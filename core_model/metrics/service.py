@@ -93,6 +93,10 @@ def take_metrics(
         result["beat_align_beat2022"] = _number(
             beat_align(audio, sr, pred_rot.reshape(n, -1), fps, compat="beat2022")
         )
+    # What a model run needs to pool srgr_mean over all its test frames (sum of hit share x s
+    # over the sum of s, as normalize="mean" defines it for one sequence).
+    result["semantic_sum"] = float(labels.sum())
+    result["semantic_hit_sum"] = float(result["srgr_raw"]) * n
     if feature_extractor is not None:
         features_generated = feature_extractor.motion_features(generated)
         features_target = feature_extractor.motion_features(target)
