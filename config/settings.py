@@ -185,6 +185,7 @@ if _TASKS_BACKEND == "django_tasks_rq.RQBackend":
 GESTURELAB_RUN_QUEUES = {
     "tiny": os.environ.get("GESTURELAB_TINY_RUN_QUEUE", "default"),
     "beat": os.environ.get("GESTURELAB_BEAT_RUN_QUEUE", "default"),
+    "beat_recipe": os.environ.get("GESTURELAB_BEAT_RUN_QUEUE", "default"),
 }
 GESTURELAB_TRAIN_DEVICE = os.environ.get("GESTURELAB_TRAIN_DEVICE", "auto")
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from django.conf import settings
 from django.contrib.auth import get_user_model
 from django.db import transaction
 from django.test import Client
@@ -130,6 +131,23 @@ def test_every_row_names_an_answer_for_every_role():
             assert re.fullmatch(r"\d{3}( → \S+)?", cell), f"{row.key} / {role}: {cell!r}"
 
 
+def _finished_run(project, stem: str) -> ModelRun:
+    """Return a finished run whose folder holds a checkpoint, a last epoch's one and a test take."""
+    run = ModelRun.objects.create(project=project, config="tiny", status=ModelRun.Status.DONE)
+    model = Path(settings.VAR_DIR) / "runs" / f"run-{run.pk:05d}" / "model"
+    (model / "checkpoints").mkdir(parents=True)
+    (model / "test").mkdir()
+    (model / "best.pt").write_bytes(b"weights")
+    (model / "checkpoints" / "epoch_0002.pt").write_bytes(b"training state")
+    (model / "test" / f"{stem}.bvh").write_text("HIERARCHY\n")
+    evaluated = {"checkpoint": "best.pt", "epoch": 1, "epochs": 2, "rule": "val_fgd"}
+    ModelRun.objects.filter(pk=run.pk).update(
+        run_dir=str(model.parent), metrics={"evaluated": evaluated, "takes": {stem: {}}}
+    )
+    run.refresh_from_db()
+    return run
+
+
 @pytest.fixture
 def world(demo_dir, django_capture_on_commit_callbacks):
     project = make_project(demo_dir, slug="p", raters_per_take=3)
@@ -147,7 +165,7 @@ def world(demo_dir, django_capture_on_commit_callbacks):
     participant.refresh_from_db()
     trial = participant.trials.order_by("seq").first()
     job = ImportJob.objects.create(project=project, created_by=staff, upload_dir="/nonexistent")
-    run = ModelRun.objects.create(project=project, config="tiny", status=ModelRun.Status.DONE)
+    run = _finished_run(project, take.stem)
     project.join_token = project.join_token or "join-token-for-tests"
     project.save()
     values = {

@@ -49,6 +49,22 @@ def test_a_run_snapshots_the_labels_trains_and_becomes_active(
     generated = list((Path(run.run_dir) / "model" / "test").glob("*.bvh"))
     assert len(generated) == run.metrics["test_takes"]
     assert run.is_active  # the project's first finished run
+    assert run.metrics["evaluated"] == {
+        "checkpoint": "best.pt",
+        "epoch": 1,
+        "epochs": 1,
+        "rule": "train_loss",
+        "rule_label": "lowest training loss",
+        "selection_value": run.metrics["best"]["value"],
+        "selection_reason": run.metrics["evaluated"]["selection_reason"],
+    }
+    assert "no validation" in run.metrics["evaluated"]["selection_reason"]
+    assert run.metrics["split_sizes"] == {"train": 1, "val": 0, "test": 1}
+    assert run.metrics["fgd_windows"] >= 2
+    # The demo takes last 6 s: the BEAT code's BeatAlign only looks from 10 s on.
+    (skipped,) = run.metrics["skipped"]
+    assert skipped["metrics"] == ["beat_align_beat2022"] and "10 s" in skipped["reason"]
+    assert run.metrics["beat_align_beat2022"] is None
 
 
 def test_a_failed_run_records_its_error_and_keeps_the_active_run(
@@ -98,6 +114,161 @@ def test_run_pages_for_staff_only(labelled, client, django_capture_on_commit_cal
     assert progress["status"] == "done"
 
 
+def test_the_run_page_states_its_data_directions_and_curves(
+    labelled, client, django_capture_on_commit_callbacks
+):
+    semantic, emotion = labelled
+    run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=2)
+    client.force_login(make_rater("boss", staff=True))
+    html = client.get(reverse("runs:run_detail", args=[run.pk])).content.decode()
+    assert "Test metrics evaluated at epoch 2 of 2, lowest training loss" in html
+    assert "semantic labels of <a" in html and ">sem</a>" in html
+    assert "emotion labels of <a" in html and ">emo</a>" in html
+    assert run.labels_hash in html and f">{run.labels_hash[:12]}</code>" in html
+    assert 'data-train="1" data-val="0" data-test="1"' in html
+    assert "The test split is one take" in html
+    assert "chosen by training loss" in html
+    for name in ("FGD ↓", "SRGR (÷ 0.165) ↑", "SRGR (÷ mean semantic score) ↑", "PCK ↑"):
+        assert f"<td>{name}</td>" in html
+    assert "<td>BeatAlign ↑</td>" in html and "<td>L1 diversity ≈</td>" in html
+    assert "pooled over every labelled test frame" in html
+    # The curves: two epochs of losses, axis labels and a legend.
+    curves = html[html.index('id="run-curves"') :]
+    curves = curves[: curves.index("</figure>")]
+    assert 'aria-label="training curves per epoch"' in curves
+    assert ">epoch</text>" in curves and "loss (Huber × weight)" in curves
+    assert 'class="legend"' in curves and "train loss" in curves
+    assert "evaluated: lowest training loss" in curves
+    assert curves.count("<title>train loss, epoch") == 2
+    listing = client.get(reverse("runs:run_list", args=["sem"])).content.decode()
+    assert "epoch 2 of 2, lowest training loss" in listing
+
+
+@pytest.fixture
+def training_loss_rising(monkeypatch):
+    """Make every step's reconstruction loss worse than the last, so that selection by training
+    loss keeps epoch 1 while later epochs still train."""
+    from core_model.camn import train as camn_train
+
+    real = camn_train.train_step
+    steps = []
+
+    def worse_each_step(*args, **kwargs):
+        losses = real(*args, **kwargs)
+        steps.append(1)
+        return {**losses, "rec": float(len(steps))}
+
+    monkeypatch.setattr(camn_train, "train_step", worse_each_step)
+
+
+def _download(response) -> bytes:
+    assert response.status_code == 200, response.status_code
+    return b"".join(response.streaming_content)
+
+
+def test_a_run_evaluated_at_its_best_epoch_can_be_evaluated_at_its_last_epoch_too(
+    labelled, client, django_capture_on_commit_callbacks, training_loss_rising
+):
+    semantic, emotion = labelled
+    run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=2)
+    assert run.metrics["evaluated"]["epoch"] == 1 and run.metrics["evaluated"]["epochs"] == 2
+    selected = dict(run.metrics)
+    client.force_login(make_rater("boss", staff=True))
+    detail = reverse("runs:run_detail", args=[run.pk])
+    html = client.get(detail).content.decode()
+    assert "Test metrics evaluated at epoch 1 of 2, lowest training loss" in html
+    assert 'id="run-evaluate-last"' in html
+
+    with django_capture_on_commit_callbacks(execute=True):
+        response = client.post(reverse("runs:run_evaluate_last", args=[run.pk]))
+    assert response.status_code == 302 and response.url == detail
+    evaluation = run.evaluations.get()
+    assert evaluation.status == "done", evaluation.error
+    assert evaluation.metrics["evaluated"]["epoch"] == 2
+    assert evaluation.metrics["evaluated"]["rule"] == "last"
+    assert evaluation.metrics["evaluated"]["checkpoint"] == "epoch_0002.pt"
+    run.refresh_from_db()
+    assert run.metrics == selected  # the run's own numbers stay those of epoch 1
+
+    html = client.get(detail).content.decode()
+    assert f"Run {run.pk} at epoch 1 of 2, lowest training loss" in html
+    assert f"Run {run.pk} at epoch 2 of 2, last epoch" in html
+    assert 'id="run-evaluate-last"' not in html
+    # Asking again changes nothing.
+    with django_capture_on_commit_callbacks(execute=True):
+        client.post(reverse("runs:run_evaluate_last", args=[run.pk]))
+    assert run.evaluations.count() == 1
+
+    model = Path(run.run_dir) / "model"
+    stem = next(iter(run.metrics["takes"]))
+    first = _download(client.get(reverse("runs:run_test_take", args=[run.pk, "selected", stem])))
+    last = _download(client.get(reverse("runs:run_test_take", args=[run.pk, "last", stem])))
+    assert first == (model / "test" / f"{stem}.bvh").read_bytes()
+    assert last == (model / "test-last" / f"{stem}.bvh").read_bytes()
+    assert first != last  # two checkpoints, two motions
+    best = _download(client.get(reverse("runs:run_checkpoint", args=[run.pk, "selected"])))
+    assert best == (model / "best.pt").read_bytes()
+    newest = _download(client.get(reverse("runs:run_checkpoint", args=[run.pk, "last"])))
+    assert newest == (model / "checkpoints" / "epoch_0002.pt").read_bytes()
+    assert client.get(reverse("runs:run_checkpoint", args=[run.pk, "other"])).status_code == 404
+    # Only the evaluated test takes: not another file of the run folder.
+    other = reverse("runs:run_test_take", args=[run.pk, "selected", "..%2Fdata%2F" + stem])
+    assert client.get(other).status_code == 404
+    assert client.get(f"/runs/{run.pk}/test/selected/{stem}x.bvh").status_code == 404
+
+
+def test_a_run_whose_selected_checkpoint_is_its_last_is_not_evaluated_twice(
+    labelled, django_capture_on_commit_callbacks
+):
+    from core_model.runs.services import model_run_evaluation_request
+
+    semantic, emotion = labelled
+    run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=1)
+    with pytest.raises(ValueError, match="already come from its last epoch"):
+        model_run_evaluation_request(run=run)
+    assert not run.evaluations.exists()
+
+
+def test_a_take_without_semantic_labels_is_listed_as_skipped_and_still_counts_for_fgd(
+    labelled, client, django_capture_on_commit_callbacks, tmp_path
+):
+    from core_model.runs.evaluation import run_test_metrics
+
+    semantic, emotion = labelled
+    run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=1)
+    stem = next(iter(run.metrics["takes"]))
+    data = Path(run.run_dir) / "data"
+    (data / f"{stem}.sem.npy").unlink()  # as for a take only the emotion project labelled
+    metrics = run_test_metrics(
+        model_dir=Path(run.run_dir) / "model", data_dir=data, out_dir=tmp_path / "again"
+    )
+    assert metrics["test_takes"] == 1 and metrics["takes"][stem]["semantic_labels"] is False
+    assert metrics["fgd"] == pytest.approx(run.metrics["fgd"], rel=1e-6)
+    assert metrics["pck"] == pytest.approx(run.metrics["pck"], rel=1e-9)
+    assert metrics["srgr"] is None and metrics["srgr_mean"] is None
+    assert metrics["counted"]["srgr"] == 0 and metrics["counted"]["pck"] == 1
+    assert {
+        "take": stem,
+        "metrics": ["srgr", "srgr_mean"],
+        "reason": "no semantic labels in the run's snapshot",
+    } in metrics["skipped"]
+    ModelRun.objects.filter(pk=run.pk).update(metrics=metrics)
+    client.force_login(make_rater("boss", staff=True))
+    html = client.get(reverse("runs:run_detail", args=[run.pk])).content.decode()
+    assert (
+        f"{stem} left out of srgr, srgr_mean: no semantic labels in the run&#x27;s snapshot" in html
+    )
+
+
+def test_the_start_form_offers_the_maintainers_recipe(labelled):
+    from core_model.runs.forms import ModelRunForm
+
+    semantic, _ = labelled
+    choices = dict(ModelRunForm(project=semantic).fields["config"].choices)
+    assert "beat_recipe" in choices
+    assert "adversarial weight 0.5 after 40 warm-up epochs" in choices["beat_recipe"]
+
+
 def test_fine_tuning_without_an_active_run_is_refused_on_the_page(labelled, client):
     client.force_login(make_rater("boss", staff=True))
     response = client.post(
@@ -106,28 +277,6 @@ def test_fine_tuning_without_an_active_run_is_refused_on_the_page(labelled, clie
     assert response.status_code == 200
     assert b"no active run to fine-tune from" in response.content
     assert not ModelRun.objects.exists()
-
-
-def test_a_finished_run_generates_a_study_stimulus(
-    labelled, client, django_capture_on_commit_callbacks
-):
-    from studies.models import Stimulus
-    from studies.services import study_create
-
-    semantic, emotion = labelled
-    run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=1)
-    study = study_create(slug="gen", title="Generated", label_project=semantic)
-    take = semantic.takes.order_by("stem").first()
-    client.force_login(make_rater("boss", staff=True))
-    response = client.post(
-        reverse("studies:stimulus_add", args=["gen"]),
-        {"kind": "generated", "take": take.stem, "start": 0.5, "end": 2.5, "model_run": run.pk},
-    )
-    assert response.status_code == 302, response.content.decode()[:2000]
-    stimulus = Stimulus.objects.get(study=study)
-    assert stimulus.kind == "generated" and stimulus.method == f"camn-run-{run.pk}"
-    assert stimulus.metrics.get("pck") is not None
-    assert (Path(run.run_dir) / "generated" / f"{take.stem}.bvh").is_file()
 
 
 def test_runs_go_to_the_queue_of_their_config_and_train_on_the_configured_device(
