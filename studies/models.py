@@ -12,6 +12,7 @@ from django.db import models
 from django.db.models import Q
 
 from annotator.models import AnnotationProject, Take
+from config.worker_recovery import WorkerExecution
 
 
 def _completion_code() -> str:
@@ -188,6 +189,54 @@ class Stimulus(models.Model):
     def duration(self) -> float:
         """Return the clip's length in seconds."""
         return self.end - self.start
+
+
+class StimulusGeneration(WorkerExecution):
+    """A clip of a model run's motion that the task worker is making; its Stimulus exists (and
+    can be shown to participants) only once it is ready."""
+
+    class Status(models.TextChoices):
+        QUEUED = "queued", "Pending (queued)"
+        RUNNING = "running", "Pending (generating)"
+        DONE = "done", "Ready"
+        FAILED = "failed", "Failed"
+
+    PENDING = (Status.QUEUED, Status.RUNNING)
+
+    study = models.ForeignKey(Study, on_delete=models.CASCADE, related_name="stimulus_generations")
+    model_run = models.ForeignKey(
+        "runs.ModelRun", on_delete=models.CASCADE, related_name="stimulus_generations"
+    )
+    take = models.ForeignKey(Take, on_delete=models.PROTECT, related_name="stimulus_generations")
+    start = models.FloatField()
+    end = models.FloatField()
+    method = models.CharField(max_length=100)
+    source_segment = models.CharField(max_length=250)
+    status = models.CharField(max_length=20, choices=Status.choices, default=Status.QUEUED)
+    progress = models.CharField(max_length=200, blank=True)
+    error = models.TextField(blank=True)
+    stimulus = models.OneToOneField(
+        Stimulus, null=True, blank=True, on_delete=models.SET_NULL, related_name="generation"
+    )
+    created_by = models.ForeignKey(
+        settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
+    )
+    created_at = models.DateTimeField(auto_now_add=True)
+    started_at = models.DateTimeField(null=True, blank=True)
+    finished_at = models.DateTimeField(null=True, blank=True)
+
+    class Meta:
+        ordering = ["study", "created_at"]
+        constraints = [
+            models.UniqueConstraint(
+                fields=["study", "method", "source_segment"],
+                condition=Q(status__in=["queued", "running"]),
+                name="one_pending_generation_per_clip",
+            )
+        ]
+
+    def __str__(self) -> str:
+        return f"{self.method} {self.source_segment} ({self.status})"
 
 
 class Participant(models.Model):

@@ -22,6 +22,11 @@ urlpatterns = [
         views.stimulus_media,
         name="stimulus_media",
     ),
+    path(
+        "studies/<slug:slug>/generations/<int:generation_id>/remove/",
+        views.stimulus_generation_remove,
+        name="stimulus_generation_remove",
+    ),
     path("studies/<slug:slug>/status/<str:action>/", views.study_status, name="status"),
     path("studies/<slug:slug>/analysis/", views.study_analysis_page, name="analysis"),
     path("studies/<slug:slug>/ratings.csv", views.study_export, name="export"),

@@ -13,11 +13,10 @@ from django.urls import reverse
 from django.views.decorators.http import require_POST
 
 from annotator.ranges import ranged_file_response
-from core_model.runs.services import model_run_generate_take
 from studies import selectors, services
 from studies.export import study_export_csv
 from studies.forms import QuestionForm, StimulusForm, StudyForm
-from studies.models import Stimulus, Study
+from studies.models import Stimulus, StimulusGeneration, Study
 from studies.report import analysis_sections, study_analysis
 
 # The page answers in a second or two on a BEAT-sized study; the command takes --n-boot.
@@ -67,6 +66,12 @@ def study_detail(request: HttpRequest, slug: str) -> HttpResponse:
         "study": study,
         "questions": study.questions.all(),
         "stimuli": selectors.study_stimuli(study),
+        "generations": study.stimulus_generations.select_related("take", "stimulus").order_by(
+            "-created_at"
+        ),
+        "generating": study.stimulus_generations.filter(
+            status__in=StimulusGeneration.PENDING
+        ).exists(),
         "methods": selectors.study_methods(study),
         "counts": selectors.study_participant_counts(study),
         "start_url": start_url,
@@ -93,7 +98,7 @@ def question_add(request: HttpRequest, slug: str) -> HttpResponse:
     return render(request, "studies/question_add.html", {"study": study, "form": form})
 
 
-def _stimulus_from_form(study: Study, data: dict) -> Stimulus:
+def _stimulus_from_form(study: Study, data: dict, user) -> Stimulus | StimulusGeneration:
     kind = data["kind"]
     common = {
         "study": study,
@@ -103,13 +108,10 @@ def _stimulus_from_form(study: Study, data: dict) -> Stimulus:
         "method": data["method"] or kind,
     }
     if kind == Stimulus.Kind.GENERATED and data.get("model_run") and not data.get("bvh"):
-        run = data["model_run"]
-        try:
-            bvh = model_run_generate_take(run=run, stem=data["take"].stem)
-        except ValueError as error:
-            raise ValidationError(str(error)) from error
-        common["method"] = data["method"] or f"camn-run-{run.pk}"
-        return services.stimulus_add_generated(bvh=bvh, source=f"model run {run.pk}", **common)
+        # Inference runs in the task worker, not under this request's timeout.
+        return services.stimulus_generation_queue(
+            **{**common, "method": data["method"]}, model_run=data["model_run"], created_by=user
+        )
     if kind == Stimulus.Kind.GENERATED:
         return services.stimulus_add_generated(bvh=data["bvh"], **common)
     if kind == Stimulus.Kind.UPLOADED_BVH:
@@ -129,13 +131,33 @@ def stimulus_add(request: HttpRequest, slug: str) -> HttpResponse:
     form = StimulusForm(request.POST or None, request.FILES or None)
     if request.method == "POST" and form.is_valid():
         try:
-            stimulus = _stimulus_from_form(study, form.cleaned_data)
+            stimulus = _stimulus_from_form(study, form.cleaned_data, request.user)
         except ValidationError as error:
             _form_errors(form, error)
         else:
-            messages.success(request, f"Stimulus {stimulus} added.")
+            if isinstance(stimulus, StimulusGeneration):
+                messages.success(
+                    request,
+                    f"Stimulus {stimulus.method} {stimulus.source_segment} is queued: the task "
+                    "worker generates it; it can be shown to participants once it is ready.",
+                )
+            else:
+                messages.success(request, f"Stimulus {stimulus} added.")
             return redirect("studies:detail", slug=study.slug)
     return render(request, "studies/stimulus_add.html", {"study": study, "form": form})
+
+
+@staff_member_required
+@require_POST
+def stimulus_generation_remove(request: HttpRequest, slug: str, generation_id: int) -> HttpResponse:
+    generation = get_object_or_404(StimulusGeneration, study__slug=slug, pk=generation_id)
+    try:
+        services.stimulus_generation_remove(generation=generation)
+    except ValidationError as error:
+        messages.error(request, "; ".join(error.messages))
+    else:
+        messages.success(request, f"Generation of {generation} removed.")
+    return redirect("studies:detail", slug=slug)
 
 
 @staff_member_required

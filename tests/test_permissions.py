@@ -23,6 +23,7 @@ from django.urls import URLPattern, URLResolver, get_resolver, resolve
 from annotator.assignment import assignment_next
 from annotator.models import ImportJob
 from core_model.runs.models import ModelRun
+from studies.models import StimulusGeneration
 from tests.annotator.factories import make_project, make_rater, put_segment
 from tests.studies.factories import make_study, start, to_trials
 
@@ -106,6 +107,7 @@ SAMPLE = {
     "job": "1",
     "run": "1",
     "stimulus": "1",
+    "generation": "1",
     "token": "t",
     "join": "j",
     "seq": "1",
@@ -166,6 +168,16 @@ def world(demo_dir, django_capture_on_commit_callbacks):
     trial = participant.trials.order_by("seq").first()
     job = ImportJob.objects.create(project=project, created_by=staff, upload_dir="/nonexistent")
     run = _finished_run(project, take.stem)
+    generation = StimulusGeneration.objects.create(
+        study=study,
+        model_run=run,
+        take=take,
+        start=0.5,
+        end=2.5,
+        method="camn",
+        source_segment=f"{take.stem}@500-2500",
+        status=StimulusGeneration.Status.FAILED,
+    )
     project.join_token = project.join_token or "join-token-for-tests"
     project.save()
     values = {
@@ -180,6 +192,7 @@ def world(demo_dir, django_capture_on_commit_callbacks):
         "job": job.pk,
         "run": run.pk,
         "stimulus": study.stimuli.order_by("pk").first().pk,
+        "generation": generation.pk,
         "token": participant.token,
         "join": project.join_token,
         "seq": trial.seq,

@@ -175,6 +175,35 @@ def test_a_run_that_is_not_queued_is_not_executed_again(project, active):
     assert again.status == "done" and again.attempts == 0 and again.is_active
 
 
+@pytest.mark.django_db
+def test_an_evaluation_whose_worker_is_gone_is_queued_again_on_its_runs_queue(
+    project, active, django_capture_on_commit_callbacks, monkeypatch
+):
+    from core_model.runs.management.commands.recover_runs import executions_recover_all
+    from core_model.runs.models import ModelRunEvaluation
+
+    enqueued = []
+    monkeypatch.setattr(
+        "core_model.runs.services.model_run_evaluation_enqueue", lambda **kw: enqueued.append(kw)
+    )
+    evaluation = ModelRunEvaluation.objects.create(
+        run=active,
+        status=ModelRunEvaluation.Status.RUNNING,
+        started_at=timezone.now(),
+        heartbeat_at=timezone.now(),
+        attempts=1,
+        worker=f"{socket.gethostname()}:{dead_pid()}",
+    )
+    with django_capture_on_commit_callbacks(execute=True):
+        lines = executions_recover_all(stale_after=timedelta(hours=1))
+    assert lines == [
+        f"Evaluation {evaluation.pk} of model run {active.pk}: the worker had stopped; now queued."
+    ]
+    evaluation.refresh_from_db()
+    assert evaluation.status == "queued" and evaluation.interruptions[0]["attempt"] == 1
+    assert enqueued == [{"evaluation_id": evaluation.pk, "config": "tiny"}]
+
+
 # --- a real worker, killed mid-training ----------------------------------------------------
 
 

@@ -1,5 +1,5 @@
-"""manage.py db_worker: django-tasks-db's worker, which first recovers the model runs and import
-jobs a killed worker left."""
+"""manage.py db_worker: django-tasks-db's worker, which first recovers the model runs, their
+evaluations, stimulus generations and import jobs a killed worker left."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from core_model.runs.management.commands.recover_runs import executions_recover_
 
 class Command(db_worker.Command):
     help = (
-        "Run a database background worker; model runs and import jobs left running by a worker "
-        "that stopped are first queued to resume (or failed after too many tries)."
+        "Run a database background worker; model runs, evaluations, stimulus generations and "
+        "import jobs left running by a worker that stopped are first queued to resume (or "
+        "failed after too many tries)."
     )
 
     def handle(self, *args, **options) -> None:
