@@ -458,7 +458,8 @@ def wilcoxon_pvalues(differences: npt.ArrayLike) -> FloatArray:
             2 * np.minimum(sf[np.floor(k).astype(int)], cdf[np.ceil(k).astype(int)]), 0.0, 1.0
         )
     if permutation.any():
-        null = nonzero_ranks[permutation] @ _sign_patterns(n)
+        # einsum, not @: OpenBLAS threads competing with other jobs made @ 3–20× slower here.
+        null = np.einsum("bn,nk->bk", nonzero_ranks[permutation], _sign_patterns(n))
         p[permutation] = _permutation_p(null, r_plus[permutation])
     if asymptotic.any():
         c = count[asymptotic].astype(np.float64)
@@ -531,7 +532,7 @@ def mannwhitney_pvalues(x: npt.ArrayLike, y: npt.ArrayLike) -> FloatArray:
         tail = _mwu_tail(n1, n2)
         p[exact] = np.clip(2 * tail[np.rint(u[exact]).astype(int)], 0.0, 1.0)
     if permutation.any():
-        null = ranks[permutation] @ _splits(n1, n) - n1 * (n1 + 1) / 2
+        null = np.einsum("bn,nk->bk", ranks[permutation], _splits(n1, n)) - n1 * (n1 + 1) / 2
         p[permutation] = _permutation_p(null, u1[permutation])
     if asymptotic.any():
         s = np.sqrt(n1 * n2 / 12 * ((n + 1) - ties[asymptotic] / (n * (n - 1))))
@@ -846,7 +847,11 @@ def power_simulate(
             "interval": "Clopper–Pearson (exact binomial) interval of the simulated power",
         },
         "design": design.summary(),
-        "assumptions": {**asdict(assumptions), "rating_sd": assumptions.rating_sd},
+        "assumptions": {
+            **asdict(assumptions),
+            "method_means": list(assumptions.method_means),
+            "rating_sd": assumptions.rating_sd,
+        },
         "pairs": [
             {
                 "a": design.methods[i],

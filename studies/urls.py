@@ -24,6 +24,7 @@ urlpatterns = [
     ),
     path("studies/<slug:slug>/status/<str:action>/", views.study_status, name="status"),
     path("studies/<slug:slug>/analysis/", views.study_analysis_page, name="analysis"),
+    path("studies/<slug:slug>/plan/", views.study_plan, name="plan"),
     path("studies/<slug:slug>/ratings.csv", views.study_export, name="export"),
     path("studies/<slug:slug>/start/", participant_views.start, name="start"),
     path("s/<str:token>/", participant_views.resume, name="resume"),

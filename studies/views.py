@@ -14,14 +14,17 @@ from django.views.decorators.http import require_POST
 
 from annotator.ranges import ranged_file_response
 from core_model.runs.services import model_run_generate_take
-from studies import selectors, services
+from studies import planning, selectors, services
 from studies.export import study_export_csv
-from studies.forms import QuestionForm, StimulusForm, StudyForm
+from studies.forms import PowerForm, QuestionForm, StimulusForm, StudyForm
 from studies.models import Stimulus, Study
 from studies.report import analysis_sections, study_analysis
 
 # The page answers in a second or two on a BEAT-sized study; the command takes --n-boot.
 ANALYSIS_PAGE_BOOT = 1000
+# Simulated participants one planner request may cost (simulations × Σ participants): about a
+# second on the 2-core box (docs/BENCHMARKS.md); `manage.py study_power` has no limit.
+PLAN_PAGE_BUDGET = 400_000
 _MEDIA = {
     "motion": "playback_motion",
     "skeleton": "playback_skeleton",
@@ -218,3 +221,27 @@ def study_export(request: HttpRequest, slug: str) -> HttpResponse:
     response = HttpResponse(buffer.getvalue(), content_type="text/csv; charset=utf-8")
     response["Content-Disposition"] = f'attachment; filename="{study.slug}-ratings.csv"'
     return response
+
+
+@staff_member_required
+def study_plan(request: HttpRequest, slug: str) -> HttpResponse:
+    study = get_object_or_404(Study, slug=slug)
+    form = PowerForm(
+        {**PowerForm.defaults(study), **request.GET.dict()}, study=study, budget=PLAN_PAGE_BUDGET
+    )
+    result, error = None, ""
+    if form.is_valid():
+        try:
+            result = planning.study_power(study, **form.plan_options())
+        except ValueError as failure:
+            error = str(failure)
+    context = {
+        "study": study,
+        "form": form,
+        "result": result,
+        "error": error,
+        "plot_svg": planning.power_plot(result) if result else "",
+        "rows": planning.power_rows(result) if result else [],
+        "assumptions": planning.assumption_rows(result) if result else [],
+    }
+    return render(request, "studies/study_plan.html", context)
