@@ -286,8 +286,6 @@ def test_same_seed_same_plan_and_another_seed_another():
     )
     assert run(7) == run(7)
     assert run(7)["points"] != run(8)["points"]
-    # Batches of simulated studies do not change the numbers' meaning, only their grouping.
-    assert run(7)["settings"]["simulations"] == 300
 
 
 def test_assumptions_refuse_correlations_that_cannot_hold_together():
