@@ -1,4 +1,4 @@
-"""Statistics of Likert user studies on generated clips (DESIGN §8, issue 7), pure NumPy/SciPy.
+"""Statistics of Likert user studies on generated clips (docs/study-analysis.md), pure NumPy/SciPy.
 
 The input is a long table of ratings (one row per answer: participant, stimulus, method, question,
 Likert value) plus per-stimulus metrics (SRGR, L1 diversity, …). Every public function returns
@@ -12,6 +12,8 @@ replacement and, independently, its clips with replacement within each method; a
 k times counts k times in every clip mean, a clip drawn k times counts k times in the correlation.
 Replicates are weight matrices (bincount of the drawn indices), so a whole batch of replicates is a
 few sparse/dense matrix products: no Python loop over ratings, participants or clips per replicate.
+A clip-level interval and its p-value come from the same replicates (p inverts the interval);
+method-level correlations treat the methods as the units (MODELS says each level's model).
 """
 
 from __future__ import annotations
@@ -42,6 +44,36 @@ MWU_PERMUTATION_MAX_SPLITS = 9999
 _KENDALL_BATCH_CELLS = 1 << 22
 # A weighted variance below this fraction of Σw·x² is rounding noise: the values are constant.
 _CONSTANT_RTOL = 1e-20
+# How a bootstrap p was computed (the page, the CLI and the JSON say it in these words).
+BOOT_P_METHOD = "two-way bootstrap, {n} resamples (the test the interval inverts)"
+# What each level's numbers assume about the data, stated with the report.
+MODELS: dict[str, str] = {
+    "clip_level": (
+        "Clip level: one point per clip. Raters are a sample (resampled with replacement) and "
+        "each method's clips a sample of that method's clips (resampled within the method); the "
+        "methods themselves are fixed, so the pooled correlation speaks about these methods' "
+        "clips, not about other methods. Interval and p come from the same two-way bootstrap: p "
+        "is the test the bias-shifted interval inverts (p < 0.05 exactly when the 95% interval "
+        "excludes 0, up to 4/(resamples + 1))."
+    ),
+    "within_method": (
+        "Within method: the same clips with each method's mean removed from the metric and from "
+        "the rating (the repeated-measures correlation): does the metric rank clips of one "
+        "method as the raters do? Method differences cannot drive it, so it holds whether the "
+        "methods are fixed or a sample; interval and p from the same two-way bootstrap."
+    ),
+    "method_level": (
+        "Method level: one point per method, the methods the units. p is the exact permutation "
+        "test over the methods' orderings up to 9 methods, where no interval is given; from 10 "
+        "methods on, a Fisher-z interval and the p it inverts."
+    ),
+    "williams": (
+        "Williams' t treats the clips as independent (t with n − 3 df), which clips of one "
+        "method are not; the paired bootstrap beside it uses the clip level's two-way model, "
+        "so where the two disagree the bootstrap is the one that respects the design."
+    ),
+    "pairwise": "Method tests: participant means are the units (one per participant and method).",
+}
 
 Seed = int | np.random.SeedSequence | None
 FloatArray = npt.NDArray[np.float64]
@@ -244,6 +276,40 @@ def _question_seed(seed: Seed, question: Any) -> np.random.SeedSequence:
 
 
 # --------------------------------------------------------------------------------------------
+# Text of p-values (page, CLI and JSON share it)
+# --------------------------------------------------------------------------------------------
+
+_P_KEYS = ("p", "p_holm", "p_one_sided", "p_independent")
+
+
+def format_p(p: float | None, *, floor: float | None = None) -> str:
+    """Return p as text: "—" if undefined, "< 0.001" below 0.001, "≤ floor" at a resampling
+    floor, else three decimals."""
+    if p is None or not math.isfinite(p):
+        return "—"
+    if floor is not None and p <= floor * (1 + 1e-9):
+        return "< 0.001" if floor < 0.001 else f"≤ {math.ceil(floor * 1000) / 1000:.3f}"
+    if p < 0.001:
+        return "< 0.001"
+    return f"{p:.3f}"
+
+
+def add_p_texts(data: Any) -> Any:
+    """Add `<key>_text` (format_p) beside every p-value key of the nested dicts; return data."""
+    if isinstance(data, dict):
+        for key in _P_KEYS:
+            if key in data and (data[key] is None or isinstance(data[key], float | int)):
+                floor = data.get("p_floor") if key == "p" else None
+                data[f"{key}_text"] = format_p(data[key], floor=floor)
+        for value in list(data.values()):
+            add_p_texts(value)
+    elif isinstance(data, list):
+        for value in data:
+            add_p_texts(value)
+    return data
+
+
+# --------------------------------------------------------------------------------------------
 # Resampling
 # --------------------------------------------------------------------------------------------
 
@@ -318,6 +384,35 @@ def _weighted_pearson(x: FloatArray, y: FloatArray, w: FloatArray, total: FloatA
     r = np.full(x.shape[0], np.nan)
     r[ok] = sxy[ok] / np.sqrt(sxx[ok] * syy[ok])
     return np.clip(r, -1.0, 1.0)
+
+
+def _within_method_pearson(
+    xs: Sequence[FloatArray], y: FloatArray, w: FloatArray, method: IntArray, n_methods: int
+) -> list[FloatArray]:
+    """Row-wise Pearson r of each x with y (b × n) after removing each method's weighted mean
+    from both (the repeated-measures correlation); NaN where N − methods − 1 < 1 or a side is
+    flat. The x share y's weights, so y is centred once for all of them."""
+    live = w > 0
+    member = np.zeros((method.size, n_methods))
+    member[np.arange(method.size), method] = 1.0
+    wm = _by_method(w, member)
+    yw = np.where(live, y, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ym = np.nan_to_num(_by_method(w * yw, member) / wm)
+    yc = np.where(live, yw - ym[:, method], 0.0)
+    total = w.sum(axis=1)
+    methods_present = (_by_method(live.astype(np.float64), member) > 0).sum(axis=1)
+    too_few = live.sum(axis=1) - methods_present < 2
+    out = []
+    for x in xs:
+        xw = np.where(live, np.broadcast_to(np.asarray(x, dtype=np.float64), y.shape), 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            xm = np.nan_to_num(_by_method(w * xw, member) / wm)
+        xc = np.where(live, xw - xm[:, method], 0.0)
+        r = _weighted_pearson(xc, yc, w, total)
+        r[too_few] = np.nan
+        out.append(r)
+    return out
 
 
 def _workspace(
@@ -527,6 +622,46 @@ def correlations(
     }
 
 
+def within_method_correlation(
+    x: npt.ArrayLike, y: npt.ArrayLike, method: npt.ArrayLike
+) -> dict[str, Any]:
+    """Return {r, p, p_method, n, n_methods, df, reason}: Pearson r of x and y with each method's
+    mean removed from both (repeated-measures correlation) and its t-test (N − methods − 1 df)."""
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    y = np.asarray(y, dtype=np.float64).reshape(-1)
+    labels, codes = _encode(method, "method")
+    if not x.size == y.size == codes.size:
+        raise ValueError(f"x, y and method have {x.size}, {y.size} and {codes.size} values")
+    keep = np.isfinite(x) & np.isfinite(y)
+    n, k = int(keep.sum()), int(np.unique(codes[keep]).size)
+    out: dict[str, Any] = {
+        "r": None,
+        "p": None,
+        "p_method": None,
+        "n": n,
+        "n_methods": k,
+        "df": n - k - 1,
+        "reason": "",
+    }
+    if n - k - 1 < 1:
+        out["reason"] = f"needs more clips than methods + 1 (n = {n}, {k} methods)"
+        return out
+    (r,) = _within_method_pearson(
+        [x[keep][None, :]], y[keep][None, :], np.ones((1, n)), codes[keep], len(labels)
+    )[0]
+    if not np.isfinite(r):
+        out["reason"] = "a variable does not vary within any method"
+        return out
+    df = n - k - 1
+    t = r * math.sqrt(df / max(1.0 - r * r, 1e-300))
+    out.update(
+        r=float(r),
+        p=float(min(1.0, 2 * stats.t.sf(abs(t), df))),
+        p_method=f"t-test, {df} df (clips independent)",
+    )
+    return out
+
+
 def williams_test(r12: float, r13: float, r23: float, n: int) -> dict[str, Any]:
     """Return Williams' t-test of ρ12 = ρ13 given r23 (Steiger 1980, eq. 7) as a dict."""
     out: dict[str, Any] = {
@@ -629,22 +764,46 @@ class _MetricPlan:
     values: dict[str, FloatArray]  # per local stimulus (NaN = missing)
     compare: tuple[str, str] | None
     compare_reason: str = ""
+    extra: tuple[tuple[str, str], ...] = ()  # further pairs compared as `compare` is
+
+    @property
+    def pairs(self) -> list[tuple[str, str]]:
+        """Every pair compared: the main one first."""
+        return ([self.compare] if self.compare else []) + list(self.extra)
+
+
+def _resolve_pair(
+    columns: Mapping[str, FloatArray], pair: Sequence[str] | None
+) -> tuple[tuple[str, str] | None, str]:
+    """The pair of metric names if both columns exist, else None and why not."""
+    if not pair:
+        return None, "no pair of metrics requested"
+    lacking = [c for c in pair if c not in columns]
+    if lacking:
+        return None, f"stimulus_metrics lack {lacking}"
+    return (str(pair[0]), str(pair[1])), ""
 
 
 def _resolve_metrics(
     columns: Mapping[str, FloatArray],
     metrics: Sequence[str] | None,
     compare: tuple[str, str] | None,
-) -> tuple[list[str], tuple[str, str] | None, str]:
-    """The metric names to correlate, the pair to compare (None if unavailable) and why not."""
+    extra: Sequence[Sequence[str]] = (),
+) -> tuple[
+    list[str], tuple[str, str] | None, str, list[tuple[list[str], tuple[str, str] | None, str]]
+]:
+    """The metric names to correlate, the pair to compare (None if unavailable) and why not,
+    and per further requested pair (requested names, the pair or None, why not)."""
     names = list(columns) if metrics is None else [str(m) for m in metrics]
-    if not compare:
-        return names, None, "no pair of metrics requested"
-    lacking = [c for c in compare if c not in columns]
-    if lacking:
-        return names, None, f"stimulus_metrics lack {lacking}"
-    names += [c for c in compare if c not in names]
-    return names, (compare[0], compare[1]), ""
+    pair, reason = _resolve_pair(columns, compare)
+    extras = []
+    for requested in extra:
+        resolved, why = _resolve_pair(columns, requested)
+        extras.append(([str(c) for c in requested], resolved, why))
+    for resolved in [pair, *(e[1] for e in extras)]:
+        if resolved:
+            names += [c for c in resolved if c not in names]
+    return names, pair, reason, extras
 
 
 def _metric_plan(
@@ -654,6 +813,7 @@ def _metric_plan(
     names: Sequence[str],
     compare: tuple[str, str] | None,
     compare_reason: str = "",
+    extra: Sequence[tuple[str, str]] = (),
 ) -> _MetricPlan:
     rows = np.array([metric_index.get(sid, -1) for sid in question.stimuli], dtype=np.intp)
     values = {}
@@ -664,7 +824,7 @@ def _metric_plan(
             known = rows >= 0
             v[known] = col[rows[known]]
         values[name] = v
-    return _MetricPlan(list(names), values, compare, compare_reason)
+    return _MetricPlan(list(names), values, compare, compare_reason, tuple(extra))
 
 
 def _clip_sums(question: _Question) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
@@ -696,21 +856,22 @@ def _bootstrap_question(
     groups: dict[bytes, tuple[np.ndarray, list[str]]] = {}
     for name in plan.names:
         groups.setdefault(present[name].tobytes(), (present[name], []))[1].append(name)
-    compare_key = None
-    if plan.compare is not None:
-        both = present[plan.compare[0]] & present[plan.compare[1]]
-        if all(np.array_equal(present[c], both) for c in plan.compare):
-            compare_key = both.tobytes()
+    pair_keys: dict[tuple[str, str], bytes] = {}
+    for pair in plan.pairs:
+        both = present[pair[0]] & present[pair[1]]
+        if all(np.array_equal(present[c], both) for c in pair):
+            pair_keys[pair] = both.tobytes()
         else:
             # Williams and the paired difference need the clips that have both metrics.
-            compare_key = b"compare"
-            groups[compare_key] = (both, list(plan.compare))
+            key = pair_keys[pair] = b"pair:" + "\0".join(pair).encode()
+            groups[key] = (both, list(pair))
+    pair_only = {key for key in pair_keys.values() if key.startswith(b"pair:")}
     out: dict[str, Any] = {
         "method_mean": [],
         "method_mean_two_way": [],
         "clip": {name: {kind: [] for kind in KINDS} for name in plan.names},
-        "method_level": {name: {kind: [] for kind in KINDS} for name in plan.names},
-        "compare": {kind: [] for kind in KINDS} if plan.compare else None,
+        "within": {name: [] for name in plan.names},
+        "pairs": {pair: {kind: [] for kind in KINDS} for pair in plan.pairs},
     }
     batch = max(1, min(n_boot, _KENDALL_BATCH_CELLS // max(n_clips * n_clips, 1)))
     workspace: dict[str, np.ndarray] = {}
@@ -734,26 +895,26 @@ def _bootstrap_question(
                 [plan.values[n] for n in names], means, weight * mask, workspace
             )
             results[key] = dict(zip(names, res, strict=True))
-            if key != b"compare":
+            if key not in pair_only:
                 for name in names:
                     for kind in KINDS:
                         out["clip"][name][kind].append(results[key][name][kind])
-        if compare_key is not None:
-            a, b = plan.compare  # type: ignore[misc]
+        for (a, b), key in pair_keys.items():
             for kind in KINDS:
-                diff = results[compare_key][a][kind] - results[compare_key][b][kind]
-                out["compare"][kind].append(diff)
-        for name in plan.names:
-            has = present[name]
-            live = weight * has
-            x = np.where(has, plan.values[name], 0.0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                y_m = _by_method(ws * num * has, member) / _by_method(ws * den * has, member)
-                x_m = _by_method(live * x, member) / _by_method(live, member)
-            w_m = (np.isfinite(y_m) & np.isfinite(x_m)).astype(np.float64)
-            res = _correlation_batch([np.nan_to_num(x_m)], np.nan_to_num(y_m), w_m)[0]
-            for kind in KINDS:
-                out["method_level"][name][kind].append(res[kind])
+                diff = results[key][a][kind] - results[key][b][kind]
+                out["pairs"][(a, b)][kind].append(diff)
+        for key, (mask, names) in groups.items():
+            if key in pair_only:
+                continue
+            rs = _within_method_pearson(
+                [np.where(mask, plan.values[n], 0.0) for n in names],
+                np.where(rated, means, 0.0),
+                weight * mask,
+                question.stimulus_method,
+                methods,
+            )
+            for name, r in zip(names, rs, strict=True):
+                out["within"][name].append(r)
 
     def cat(parts: list[FloatArray]) -> FloatArray:
         return np.concatenate(parts) if parts else np.zeros(0)
@@ -761,13 +922,13 @@ def _bootstrap_question(
     for key in ("method_mean", "method_mean_two_way"):
         parts = out[key]
         out[key] = np.concatenate(parts, axis=0) if parts else np.zeros((0, methods))
-    for section in ("clip", "method_level"):
-        for name in plan.names:
-            for kind in KINDS:
-                out[section][name][kind] = cat(out[section][name][kind])
-    if out["compare"] is not None:
+    for name in plan.names:
+        out["within"][name] = cat(out["within"][name])
         for kind in KINDS:
-            out["compare"][kind] = cat(out["compare"][kind])
+            out["clip"][name][kind] = cat(out["clip"][name][kind])
+    for pair in plan.pairs:
+        for kind in KINDS:
+            out["pairs"][pair][kind] = cat(out["pairs"][pair][kind])
     return out
 
 
@@ -881,27 +1042,82 @@ def _shifted_ci(
     return out
 
 
-def _correlation_entry(
-    point: dict[str, Any], boot: FloatArray | None, confidence: float, *, shift: bool
+def _boot_test(samples: FloatArray, bias: float) -> dict[str, Any]:
+    """The two-sided bootstrap p that the bias-shifted percentile interval inverts."""
+    centred = samples[np.isfinite(samples)] - bias
+    return {
+        "p": _boot_p(centred),
+        "p_floor": 2.0 / (1 + centred.size),
+        "p_method": BOOT_P_METHOD.format(n=centred.size),
+    }
+
+
+def _clip_correlation_entry(
+    point: dict[str, Any], boot: FloatArray | None, confidence: float
 ) -> dict[str, Any]:
+    """A clip-level correlation: r, its two-way bootstrap interval and the p that inverts it."""
     entry = dict(point)
-    entry.update(ci=None, ci_percentile=None, boot_bias=None, n_boot_valid=0)
+    entry.update(
+        p=None,
+        p_method=None,
+        p_floor=None,
+        p_independent=point["p"],
+        p_independent_method=point["p_method"],
+        ci=None,
+        ci_percentile=None,
+        boot_bias=None,
+        n_boot_valid=0,
+    )
     if point["r"] is None:
         return entry
     if boot is None:
         entry["reason"] = "no bootstrap (n_boot = 0)"
         return entry
-    if shift:
-        interval = _shifted_ci(boot, point["r"], confidence, 1.0)
-    else:
-        ci, n_valid, reason = _percentile_ci(boot, confidence)
-        interval = {"ci": ci, "ci_percentile": ci, "n_boot_valid": n_valid, "reason": reason}
-        if ci is not None:
-            interval["boot_bias"] = float(np.mean(boot[np.isfinite(boot)]) - point["r"])
+    interval = _shifted_ci(boot, point["r"], confidence, 1.0)
     reason = interval.pop("reason")
     entry.update(interval)
+    if entry["ci"] is not None:
+        entry.update(_boot_test(boot, entry["boot_bias"]))
     if reason:
         entry["reason"] = reason
+    return entry
+
+
+# Large-sample standard errors of atanh(r): Pearson (Fisher 1921), Spearman (Bonett & Wright
+# 2000), Kendall τ (Fieller, Hartley & Pearson 1957).
+def _fisher_se(kind: str, r: float, n: int) -> float:
+    if kind == "pearson":
+        return 1.0 / math.sqrt(n - 3)
+    if kind == "spearman":
+        return math.sqrt((1 + r * r / 2) / (n - 3))
+    return math.sqrt(0.437 / (n - 4))
+
+
+def _method_correlation_entry(
+    point: dict[str, Any], kind: str, confidence: float
+) -> dict[str, Any]:
+    """A method-level correlation over n methods as the units; an interval only when n allows."""
+    entry = dict(point)
+    entry["ci"] = None
+    n, r = point["n"], point["r"]
+    if r is None:
+        return entry
+    if n <= EXACT_MAX_N:
+        entry["reason"] = (
+            f"{n} methods: too few for an interval (smallest possible p "
+            f"{format_p(min(1.0, 2 / math.factorial(n)))})"
+        )
+        return entry
+    if abs(r) >= 1.0:
+        entry["reason"] = f"r = {r:g}: no Fisher-z interval"
+        return entry
+    z, se = math.atanh(r), _fisher_se(kind, r, n)
+    half = stats.norm.ppf((1 + confidence) / 2) * se
+    entry.update(
+        ci=[math.tanh(z - half), math.tanh(z + half)],
+        p=float(2 * stats.norm.sf(abs(z) / se)),
+        p_method=f"Fisher z (se {se:.3f}), the test its interval inverts",
+    )
     return entry
 
 
@@ -930,38 +1146,39 @@ def _analyse_question(
         )
     means, n_ratings = _clip_means(question)
     clip_level: dict[str, Any] = {}
+    within: dict[str, Any] = {}
     method_level: dict[str, Any] = {}
+    missing: dict[str, list[Any]] = {}
+    clip_methods = [question.methods[m] for m in question.stimulus_method.tolist()]
     for name in plan.names:
         x = plan.values[name]
+        missing[name] = [question.stimuli[i] for i in np.flatnonzero(~np.isfinite(x))]
         point = correlations(x, means, x_name=name, y_name="the clip mean rating")
         clip_level[name] = {
-            kind: _correlation_entry(
-                point[kind],
-                None if boot is None else boot["clip"][name][kind],
-                confidence,
-                shift=True,
+            kind: _clip_correlation_entry(
+                point[kind], None if boot is None else boot["clip"][name][kind], confidence
             )
             for kind in KINDS
         }
-        if not np.isfinite(x).any():
-            for entry in clip_level[name].values():
+        within[name] = _clip_correlation_entry(
+            within_method_correlation(x, means, clip_methods),
+            None if boot is None else boot["within"][name],
+            confidence,
+        )
+        for entry in [*clip_level[name].values(), within[name]]:
+            entry["n_missing"] = len(missing[name])
+            if not np.isfinite(x).any():
                 entry["reason"] = f"no clip has {name}"
         y_m, x_m, _ = _method_level_points(question, x)
         point = correlations(
             x_m, y_m, x_name=f"the method mean {name}", y_name="the method mean rating"
         )
         method_level[name] = {
-            kind: _correlation_entry(
-                point[kind],
-                None if boot is None else boot["method_level"][name][kind],
-                confidence,
-                shift=False,
-            )
-            for kind in KINDS
+            kind: _method_correlation_entry(point[kind], kind, confidence) for kind in KINDS
         }
     clips = {
         "stimulus": question.stimuli,
-        "method": [question.methods[m] for m in question.stimulus_method.tolist()],
+        "method": clip_methods,
         "mean": [_f(v) for v in means],
         "n": [int(c) for c in n_ratings],
         **{name: [_f(v) for v in plan.values[name]] for name in plan.names},
@@ -969,8 +1186,15 @@ def _analyse_question(
     return {
         "methods": summaries,
         "correlations": clip_level,
+        "correlations_within_method": within,
         "correlations_method_level": method_level,
-        "comparison": _comparison(question, plan, means, boot, confidence),
+        "comparison": _comparison(
+            question, plan, plan.compare, plan.compare_reason, means, boot, confidence
+        ),
+        "comparison_extra": [
+            _comparison(question, plan, pair, "", means, boot, confidence) for pair in plan.extra
+        ],
+        "metric_missing": missing,
         "clips": clips,
     }
 
@@ -978,13 +1202,15 @@ def _analyse_question(
 def _comparison(
     question: _Question,
     plan: _MetricPlan,
+    pair: tuple[str, str] | None,
+    reason: str,
     means: FloatArray,
     boot: dict[str, Any] | None,
     confidence: float,
 ) -> dict[str, Any]:
-    if plan.compare is None:
-        return {"metrics": None, "reason": plan.compare_reason or "no pair of metrics to compare"}
-    a, b = plan.compare
+    if pair is None:
+        return {"metrics": None, "reason": reason or "no pair of metrics to compare"}
+    a, b = pair
     out: dict[str, Any] = {"metrics": [a, b], "level": "clip", "reason": ""}
     xa, xb = plan.values[a], plan.values[b]
     keep = np.isfinite(xa) & np.isfinite(xb) & np.isfinite(means)
@@ -1011,14 +1237,16 @@ def _comparison(
             "ci_percentile": None,
             "boot_bias": None,
             "p": None,
+            "p_floor": None,
+            "p_method": None,
             "n_boot_valid": 0,
             "reason": "" if diff is not None else (ra[kind]["reason"] or rb[kind]["reason"]),
         }
-        if diff is not None and boot is not None and boot["compare"] is not None:
-            samples = boot["compare"][kind]
+        if diff is not None and boot is not None:
+            samples = boot["pairs"][pair][kind]
             entry.update(_shifted_ci(samples, diff, confidence, 2.0))
             if entry["ci"] is not None:
-                entry["p"] = _boot_p(samples - entry["boot_bias"])
+                entry.update(_boot_test(samples, entry["boot_bias"]))
         elif diff is not None:
             entry["reason"] = "no bootstrap (n_boot = 0)"
         paired[kind] = entry
@@ -1075,13 +1303,13 @@ def question_correlations(
     """Return one question's correlations (clip, method level), comparison and clip means."""
     question = _question_from_arrays(participant, stimulus, method, value)
     index, columns = _parse_metrics(stimulus_metrics)
-    names, pair, why = _resolve_metrics(columns, metrics, compare)
+    names, pair, why, _ = _resolve_metrics(columns, metrics, compare)
     plan = _metric_plan(question, index, columns, names, pair, why)
     result = _analyse_question(
         question, plan, levels=None, n_boot=n_boot, seed=seed, confidence=confidence
     )
     result["methods"] = {_key(label): summary for label, summary in result["methods"].items()}
-    return result
+    return add_p_texts(result)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1199,6 +1427,13 @@ def _mannwhitney(a: FloatArray, b: FloatArray) -> tuple[float | None, float | No
     return _f(res.statistic), _f(res.pvalue), label, ""
 
 
+# What `statistic` of a pairwise row is (scipy's two-sided statistics).
+_STATISTIC_NAMES = {
+    "wilcoxon": "W = min(T+, T−), the smaller signed-rank sum",
+    "mannwhitney": "U of method a",
+}
+
+
 def compare_methods(
     participant: npt.ArrayLike,
     method: npt.ArrayLike,
@@ -1256,7 +1491,13 @@ def _pairwise(
                     f"{int(both.sum())} of the {either} participants rated both methods: the "
                     "groups overlap, which Mann–Whitney does not model"
                 )
-        entry.update(statistic=stat, p=p, p_method=label or None, rank_biserial=effect)
+        entry.update(
+            statistic=stat,
+            statistic_name=_STATISTIC_NAMES[entry["test"]],
+            p=p,
+            p_method=label or None,
+            rank_biserial=effect,
+        )
         entry["reason"] = reason
         entry["note"] = note
         results.append(entry)
@@ -1293,6 +1534,21 @@ def attention_exclusions(
     ]
 
 
+def duration_summary(minutes: npt.ArrayLike) -> dict[str, Any]:
+    """Return n, median, quartiles (linear interpolation), min and max of durations in minutes."""
+    values = np.asarray(minutes, dtype=np.float64).reshape(-1)
+    values = values[np.isfinite(values)]
+    out: dict[str, Any] = {"n": int(values.size), "median": None, "iqr": None, "range": None}
+    if values.size:
+        q1, median, q3 = np.percentile(values, [25, 50, 75])
+        out.update(
+            median=float(median),
+            iqr=[float(q1), float(q3)],
+            range=[float(values.min()), float(values.max())],
+        )
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # The report
 # --------------------------------------------------------------------------------------------
@@ -1309,6 +1565,7 @@ def study_report(
     questions: Sequence[Hashable] | None = None,
     metrics: Sequence[str] | None = None,
     compare: tuple[str, str] | None = DEFAULT_COMPARE,
+    extra_compare: Sequence[tuple[str, str]] = (),
     levels: Sequence[float] | Mapping[Hashable, Sequence[float]] | None = None,
     n_boot: int = 2000,
     seed: int = 0,
@@ -1345,7 +1602,10 @@ def study_report(
         table.dropped,
     )
     index, columns = _parse_metrics(stimulus_metrics)
-    names, compare_pair, compare_reason = _resolve_metrics(columns, metrics, compare)
+    names, compare_pair, compare_reason, extras = _resolve_metrics(
+        columns, metrics, compare, extra_compare
+    )
+    extra_pairs = [pair for _, pair, _ in extras if pair is not None]
     wanted = list(table.questions) if questions is None else [_native(q) for q in questions]
     code_of = {label: i for i, label in enumerate(table.questions)}
 
@@ -1360,10 +1620,12 @@ def study_report(
                 "resampled with replacement within each method; 'ci' of a method mean resamples "
                 "participants only"
             ),
+            "models": dict(MODELS),
             "max_attention_failures": int(max_attention_failures),
             "paired_min_overlap": float(paired_min_overlap),
             "alpha": float(alpha),
             "compare": list(compare_pair) if compare_pair else None,
+            "extra_compare": [list(pair) for pair in extra_pairs],
         },
         "counts": {
             "ratings": int(table.value.size),
@@ -1380,8 +1642,11 @@ def study_report(
         "excluded": excluded,
         "methods": {_key(m): {} for m in table.methods},
         "correlations": {},
+        "correlations_within_method": {},
         "correlations_method_level": {},
         "comparison": {},
+        "comparison_extra": {},
+        "metric_missing": {},
         "reliability": {},
         "pairwise": {},
         "clips": {},
@@ -1389,7 +1654,9 @@ def study_report(
     for q in wanted:
         qkey = _key(q)
         question = _question(table, code_of.get(q))
-        plan = _metric_plan(question, index, columns, names, compare_pair, compare_reason)
+        plan = _metric_plan(
+            question, index, columns, names, compare_pair, compare_reason, extra_pairs
+        )
         q_levels = levels.get(q) if isinstance(levels, Mapping) else levels
         result = _analyse_question(
             question,
@@ -1402,14 +1669,21 @@ def study_report(
         for label, summary in result["methods"].items():
             report["methods"][_key(label)][qkey] = summary
         report["correlations"][qkey] = result["correlations"]
+        report["correlations_within_method"][qkey] = result["correlations_within_method"]
         report["correlations_method_level"][qkey] = result["correlations_method_level"]
         report["comparison"][qkey] = result["comparison"]
+        done = iter(result["comparison_extra"])
+        report["comparison_extra"][qkey] = [
+            next(done) if pair is not None else {"metrics": None, "requested": asked, "reason": why}
+            for asked, pair, why in extras
+        ]
+        report["metric_missing"][qkey] = result["metric_missing"]
         report["clips"][qkey] = result["clips"]
         report["reliability"][qkey] = _reliability(question)
         report["pairwise"][qkey] = _pairwise(
             question, paired_min_overlap=paired_min_overlap, alpha=alpha
         )
-    return report
+    return add_p_texts(report)
 
 
 # --------------------------------------------------------------------------------------------

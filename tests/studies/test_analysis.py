@@ -515,7 +515,9 @@ def test_synthetic_study_srgr_tracks_ratings_and_beats_l1div(synthetic_report):
     _, report = synthetic_report
     for q in report["questions"]:
         srgr = report["correlations"][q]["srgr"]["spearman"]
-        assert srgr["r"] > 0.3 and srgr["p"] < 1e-3 and srgr["ci"][0] > 0
+        # No resample reached 0: p is the smallest 400 resamples can give, 2/401.
+        assert srgr["r"] > 0.3 and srgr["p"] == srgr["p_floor"] == 2 / 401 and srgr["ci"][0] > 0
+        assert srgr["p_text"] == "≤ 0.005" and srgr["p_independent"] < 1e-3
         l1 = report["correlations"][q]["l1div"]["spearman"]
         assert l1["ci"][0] < 0.15
         comparison = report["comparison"][q]
