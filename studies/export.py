@@ -1,4 +1,8 @@
-"""The study's ratings as CSV in long format: one row per rating, with times and exclusion."""
+"""The study's ratings as CSV in long format: one row per rating, with times and exclusion.
+
+SRGR comes in two columns: `srgr_per_clip` (÷ the clip's mean semantic score, blank when its
+window has none) and `srgr_beat` (÷ 0.165, BEAT's constant), as the analysis shows them.
+"""
 
 from __future__ import annotations
 
@@ -43,7 +47,8 @@ COLUMNS = (
     "play_seconds",
     "play_wall_seconds",
     "fast_play",
-    "srgr",
+    "srgr_per_clip",
+    "srgr_beat",
     "pck",
     "l1_diversity",
     "beat_align",
@@ -100,6 +105,7 @@ def study_export_csv(study: Study, out: TextIO) -> int:
                 _blank(t.play_seconds),
                 _blank(t.play_wall_seconds),
                 int(row.fast_play),
+                _blank(s.metrics.get("srgr_mean")),
                 _blank(s.metrics.get("srgr")),
                 _blank(s.metrics.get("pck")),
                 _blank(s.metrics.get("l1_diversity")),

@@ -8,7 +8,7 @@ from html import escape
 
 import numpy as np
 
-from annotator.plots import svg_document
+from annotator.plots import svg_document, svg_legend
 
 # Likert levels from the worst (red) to the best (green); 7-point scales use all seven.
 _LEVEL_COLOURS_7 = ("#b42318", "#f04438", "#fda29b", "#d0d5dd", "#a6f4c5", "#32d583", "#087443")
@@ -74,18 +74,25 @@ def scatter_fit(
     x_label: str,
     y_label: str,
     y_range: tuple[float, float],
+    legend: Sequence[tuple[str, str]] = (),
     width: int = 440,
     height: int = 300,
 ) -> str:
-    """Return a scatter of (x, y, method index) with the least-squares line through it."""
+    """Return a scatter of (x, y, method index) with the least-squares line through it, and a
+    legend of (label, colour) entries to the right of the plot."""
     kept = [(float(x), float(y), m) for x, y, m in points if _finite(x) and _finite(y)]
-    left, bottom, top, right = 48, 40, 12, 12
+    entries = [*legend, ("least-squares fit", "#1d2330")] if legend else []
+    legend_w = 16 + 7 * max((len(label) for label, _ in entries), default=0) if entries else 0
+    width += legend_w
+    left, bottom, top, right = 48, 40, 12, 12 + legend_w
     plot_w, plot_h = width - left - right, height - top - bottom
     body = [
         f'<rect x="{left}" y="{top}" width="{plot_w}" height="{plot_h}" fill="#fff" stroke="#d0d5dd"/>',
         f'<text x="{left + plot_w / 2}" y="{height - 6}" text-anchor="middle" font-size="12">{escape(x_label)}</text>',
         f'<text x="12" y="{top + plot_h / 2}" text-anchor="middle" font-size="12" transform="rotate(-90 12 {top + plot_h / 2})">{escape(y_label)}</text>',
     ]
+    if entries:
+        body += svg_legend(entries, x=left + plot_w + 12, y=top)
     if not kept:
         body.append(
             f'<text x="{left + 10}" y="{top + 24}" font-size="12" fill="#667085">no clip has both values</text>'
@@ -128,11 +135,13 @@ def means_ci(
     rows: Sequence[tuple[str, float | None, Sequence[float] | None]],
     *,
     y_range: tuple[float, float],
+    colours: Sequence[str] | None = None,
     width: int = 640,
 ) -> str:
-    """Return each method's mean rating as a dot with its 95% CI as whiskers."""
+    """Return each method's mean rating as a dot with its 95% CI as whiskers (one colour per
+    row: `colours`, or the row's index)."""
     row_h, left, right, top = 26, 150, 30, 10
-    height = top + len(rows) * row_h + 30
+    height = top + len(rows) * row_h + 46
     plot = width - left - right
     lo, hi = y_range
     to_x = lambda v: left + plot * (v - lo) / (hi - lo)  # noqa: E731
@@ -140,12 +149,15 @@ def means_ci(
     for tick in range(math.ceil(lo), math.floor(hi) + 1):
         x = to_x(tick)
         body.append(
-            f'<line x1="{x:.1f}" y1="{top}" x2="{x:.1f}" y2="{height - 24}" stroke="#eaecf0"/>'
-            f'<text x="{x:.1f}" y="{height - 10}" text-anchor="middle" font-size="10">{tick}</text>'
+            f'<line x1="{x:.1f}" y1="{top}" x2="{x:.1f}" y2="{height - 40}" stroke="#eaecf0"/>'
+            f'<text x="{x:.1f}" y="{height - 26}" text-anchor="middle" font-size="10">{tick}</text>'
         )
+    body.append(
+        f'<text x="{left + plot / 2:.1f}" y="{height - 6}" text-anchor="middle" font-size="12">mean rating (dot) and 95% CI (whiskers)</text>'
+    )
     for i, (method, mean, ci) in enumerate(rows):
         y = top + i * row_h + row_h / 2
-        colour = method_colour(i)
+        colour = colours[i] if colours is not None else method_colour(i)
         body.append(
             f'<text x="{left - 8}" y="{y + 4:.1f}" text-anchor="end" font-size="12">{escape(str(method))}</text>'
         )

@@ -20,8 +20,6 @@ from studies.forms import QuestionForm, StimulusForm, StudyForm
 from studies.models import Stimulus, Study
 from studies.report import analysis_sections, study_analysis
 
-# The page answers in a second or two on a BEAT-sized study; the command takes --n-boot.
-ANALYSIS_PAGE_BOOT = 1000
 _MEDIA = {
     "motion": "playback_motion",
     "skeleton": "playback_skeleton",
@@ -196,16 +194,12 @@ def stimulus_preview(request: HttpRequest, slug: str, stimulus_id: int) -> HttpR
 def study_analysis_page(request: HttpRequest, slug: str) -> HttpResponse:
     study = get_object_or_404(Study, slug=slug)
     include_incomplete = request.GET.get("incomplete") == "1"
-    srgr = "mean" if request.GET.get("srgr") == "mean" else "beat"
-    report = study_analysis(
-        study, n_boot=ANALYSIS_PAGE_BOOT, include_incomplete=include_incomplete, srgr=srgr
-    )
+    report = study_analysis(study, include_incomplete=include_incomplete)
     context = {
         "study": study,
         "report": report,
         "sections": analysis_sections(report, study),
         "include_incomplete": include_incomplete,
-        "srgr": srgr,
     }
     return render(request, "studies/study_analysis.html", context)
 

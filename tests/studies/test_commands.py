@@ -64,9 +64,17 @@ def test_bots_walk_the_flow_and_the_report_ranks_ground_truth_above_the_mean_pos
     assert {e["participant"] for e in report["excluded"]} == {f"P{p.pk}" for p in excluded}
     assert report["study"]["participants"]["completed"] == 14
 
+    assert report["settings"]["n_boot"] == 200 and report["settings"]["seed"] == 0
+
     text = io.StringIO()
     call_command("study_report", "pilot", n_boot=50, stdout=text)
-    assert "ground_truth" in text.getvalue() and "excluded P" in text.getvalue()
+    printed = text.getvalue()
+    assert "ground_truth" in printed and "excluded P" in printed
+    assert "resampling: 50 bootstrap resamples, seed 0" in printed
+    assert "SRGR per clip" in printed and "SRGR ÷ 0.165" in printed
+    assert "Wilcoxon W " in printed and " 14 pairs, p " in printed
+    assert "completion time: median" in printed and "Age range:" in printed
+    assert "0.0000" not in printed
 
     # export_study: one row per rating, attention clips and exclusions flagged.
     out = tmp_path / "ratings.csv"
@@ -74,7 +82,8 @@ def test_bots_walk_the_flow_and_the_report_ranks_ground_truth_above_the_mean_pos
     with open(out, newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert set(rows[0]) >= REQUIRED_COLUMNS
-    assert {"rated_at", "trial_seconds", "excluded", "participant_status", "srgr"} <= set(rows[0])
+    assert {"rated_at", "trial_seconds", "excluded", "participant_status"} <= set(rows[0])
+    assert {"srgr_per_clip", "srgr_beat"} <= set(rows[0]) and "srgr" not in rows[0]
     assert len(rows) == Rating.objects.filter(trial__participant__study=study).count()
     attention = [r for r in rows if r["attention_check"] == "1"]
     assert attention and all(r["expected_value"] for r in attention)
@@ -82,6 +91,18 @@ def test_bots_walk_the_flow_and_the_report_ranks_ground_truth_above_the_mean_pos
     assert len(excluded) == 2
     assert {r["method"] for r in rows} == {"ground_truth", "mismatched", "noisy", "mean_pose"}
     assert all(1 <= int(r["value"]) <= 5 for r in rows)
+
+
+def test_the_command_and_the_page_give_the_same_numbers(piloted, client):
+    from tests.annotator.factories import make_rater
+
+    out = io.StringIO()
+    call_command("study_report", "pilot", "--json", stdout=out)
+    client.force_login(make_rater("boss", staff=True))
+    page = client.get("/studies/pilot/analysis/")
+    assert page.status_code == 200
+    # Same resamples, same seed: the same report, number for number.
+    assert json.loads(out.getvalue()) == json.loads(json.dumps(page.context["report"]))
 
 
 def test_simulating_needs_an_open_study(label_project):

@@ -147,7 +147,7 @@ def test_create_a_study_add_questions_and_stimuli_through_the_forms(staff_client
     assert study.status == "open"
 
 
-def test_analysis_page_and_csv_download(staff_client, study):
+def _rated_by_three(study):
     for i in range(3):
         browser = Client()
         participant = start(browser, study, pid=f"p{i}")
@@ -155,28 +155,107 @@ def test_analysis_page_and_csv_download(staff_client, study):
         while participant.stage != "done":
             play_and_rate(browser, participant, value=None)
             participant.refresh_from_db()
+
+
+def test_analysis_page_and_csv_download(staff_client, study):
+    import csv
+    import io
+
+    _rated_by_three(study)
     page = staff_client.get(reverse("studies:analysis", args=[study.slug]))
     assert page.status_code == 200
     section = page.context["sections"][0]
     assert {m for m, _ in section["summaries"]} == {"ground_truth", "noisy", "mean_pose"}
-    for plot in ("bars_svg", "means_svg", "srgr_svg", "l1div_svg"):
+    for plot in ("bars_svg", "means_svg"):
         assert section[plot].startswith("<svg")
+    labels = [label for label, _ in section["scatters"]]
+    assert labels == [
+        "SRGR per clip (÷ the clip's mean semantic score)",
+        "SRGR ÷ 0.165 (BEAT's constant)",
+        "L1 diversity",
+    ]
+    for _, svg in section["scatters"]:
+        # A legend of the method colours and the fit line, and both axes labelled.
+        assert svg.startswith("<svg") and 'class="legend"' in svg and "least-squares fit" in svg
+        assert "ground_truth" in svg and "clip mean rating: quality" in svg
     assert b'class="fit"' in page.content  # the fitted line of a scatter
+    html = page.content.decode()
+    assert "0.0000" not in html and "0.000<" not in html
+    # Demographics and completion time of the three analysed participants.
+    sample = page.context["report"]["sample"]
+    assert sample["n"] == 3 and sample["completion_minutes"]["n"] == 3
+    ages = {a["answer"]: a["count"] for a in sample["demographics"]["age_range"]["answers"]}
+    assert ages["25-34"] == 3 and ages["18-24"] == 0
+    assert 'id="demographics"' in html and "25–34" in html and 'id="completion"' in html
     csv_response = staff_client.get(reverse("studies:export", args=[study.slug]))
     assert csv_response["Content-Type"].startswith("text/csv")
     lines = csv_response.content.decode().splitlines()
     assert lines[0].startswith("participant,stimulus,method,question,value")
     assert len(lines) == 1 + 3 * 5
+    # Both SRGR normalisations, as stored with the stimulus.
+    for row in csv.DictReader(io.StringIO(csv_response.content.decode())):
+        metrics = Stimulus.objects.get(pk=row["stimulus"]).metrics
+        for column, key in (("srgr_per_clip", "srgr_mean"), ("srgr_beat", "srgr")):
+            stored = metrics.get(key)
+            assert row[column] == ("" if stored is None else str(stored))
 
 
-def test_the_analysis_can_use_the_window_normalised_srgr(staff_client, study):
-    from studies.report import study_analysis_inputs
+def test_the_analysis_uses_the_per_clip_srgr_with_beats_constant_beside_it(staff_client, study):
+    from studies.report import ANALYSIS_BOOT, ANALYSIS_SEED, study_analysis_inputs
 
-    _, beat, _ = study_analysis_inputs(study)
-    _, mean, _ = study_analysis_inputs(study, srgr="mean")
-    truth = [s.pk for s in study.stimuli.filter(kind="ground_truth")]
-    by_id = dict(zip(mean["stimulus"], mean["srgr"], strict=True))
-    assert all(by_id[pk] == pytest.approx(1.0) for pk in truth if by_id[pk] == by_id[pk])
-    assert beat["srgr"] != mean["srgr"] and beat["l1div"] == mean["l1div"]
-    page = staff_client.get(reverse("studies:analysis", args=[study.slug]), {"srgr": "mean"})
-    assert page.status_code == 200 and page.context["report"]["study"]["srgr"] == "mean"
+    _, metrics, _ = study_analysis_inputs(study)
+    by_id = {s.pk: s for s in study.stimuli.all()}
+    for pk, per_clip, beat in zip(
+        metrics["stimulus"], metrics["srgr"], metrics["srgr_beat"], strict=True
+    ):
+        stored = by_id[pk].metrics
+        assert beat == pytest.approx(stored["srgr"])
+        if stored.get("srgr_mean") is None:
+            assert per_clip != per_clip  # NaN: no per-clip SRGR without semantic weight
+        else:
+            assert per_clip == pytest.approx(stored["srgr_mean"])
+        if by_id[pk].kind == "ground_truth" and per_clip == per_clip:
+            assert per_clip == pytest.approx(1.0)
+    _rated_by_three(study)
+    # A window without semantic weight: listed, not dropped silently.
+    from studies.models import Rating
+
+    rated_ids = Rating.objects.filter(
+        trial__participant__study=study, trial__is_attention=False
+    ).values_list("trial__stimulus", flat=True)
+    blank = next(
+        s
+        for s in study.stimuli.filter(pk__in=rated_ids, kind="noisy").order_by("pk")
+        if s.metrics.get("srgr_mean") is not None
+    )
+    blank.metrics = {**blank.metrics, "srgr_mean": None}
+    blank.save(update_fields=["metrics"])
+    page = staff_client.get(reverse("studies:analysis", args=[study.slug]))
+    report = page.context["report"]
+    assert (
+        report["settings"]["n_boot"] == ANALYSIS_BOOT
+        and report["settings"]["seed"] == ANALYSIS_SEED
+    )
+    assert report["settings"]["compare"] == ["srgr", "l1div"]
+    assert report["settings"]["extra_compare"] == [["srgr_beat", "l1div"]]
+    rated = set(report["clips"]["quality"]["stimulus"])
+    lacking = [s.pk for s in study.stimuli.order_by("pk") if s.metrics.get("srgr_mean") is None]
+    assert blank.pk in report["metric_missing"]["quality"]["srgr"]
+    assert report["metric_missing"]["quality"]["srgr"] == [pk for pk in lacking if pk in rated]
+    html = page.content.decode()
+    assert f"{blank.pk}" in html and "carries no semantic label" in html
+    assert (
+        f"<strong>{ANALYSIS_BOOT}</strong> bootstrap resamples, seed <strong>{ANALYSIS_SEED}</strong>"
+        in html
+    )
+    assert 'id="srgr-ranges"' in html and 'data-model="within_method"' in html
+    section = page.context["sections"][0]
+    assert [c["metrics"] for c in section["comparisons"]] == [
+        ["srgr", "l1div"],
+        ["srgr_beat", "l1div"],
+    ]
+    ranges = {row["method"]: row for row in report["srgr_ranges"]["methods"]}
+    assert ranges["ground_truth"]["srgr"] == pytest.approx([1.0, 1.0])
+    assert ranges["noisy"]["srgr_missing"] == sum(
+        1 for s in study.stimuli.filter(method="noisy") if s.metrics.get("srgr_mean") is None
+    )
