@@ -1,26 +1,36 @@
 """Benchmark: the Likert study report (studies.analysis.study_report) on a BEAT-sized study
-against a naive reference run in the same call.
+against a naive reference run in the same call, and against the analysis before issue 14.
 
 Default study: 100 participants × 15 clips, 6 methods × 40 clips, 2 questions (3,000 ratings),
 n_boot 2000. The reference computes the same bootstrap replicates from the same draws the way
 one would write it first: per replicate, a Python loop over the drawn participants that builds
 the clip means in dicts, then scipy's pearsonr/spearmanr/kendalltau on the repeated clip lists
-(clip level, both metrics, the SRGR − L1div difference) and on the method means (method level),
-plus the method-mean replicates. Its non-bootstrap part (point estimates, p-values, α, pairwise
-tests) is the report with n_boot=0, timed separately and added. Every replicate CI of the
-reference must equal ours to 1e-9.
+(clip level, both metrics, the SRGR − L1div difference), plus the method-mean replicates. Its
+non-bootstrap part (point estimates, p-values, α, pairwise tests) is the report with n_boot=0,
+timed separately and added. Every replicate CI of the reference must equal ours to 1e-9, and
+every bootstrap p computed from the reference's replicates must equal ours.
+
+The baseline is studies/analysis.py as it was before issue 14 (git revision --baseline-rev,
+loaded from git): one SRGR column, method-level bootstrap intervals, independent-clip p-values.
+It is timed in the same run, interleaved with today's report in the page's configuration (both
+SRGR normalisations, the second compared with L1 diversity too, within-method correlations,
+bootstrap p-values) and with today's report on the baseline's inputs; the ratios are printed.
 
     .venv/bin/python bench/study_analysis.py [--participants 100] [--per-participant 15]
         [--methods 6] [--clips-per-method 40] [--questions 2] [--n-boot 2000] [--repeats 3]
+        [--baseline-rev 0dcffbb]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from collections import defaultdict
@@ -35,6 +45,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from studies import analysis as sa  # noqa: E402
 
 TOLERANCE = 1e-9
+REPO = Path(__file__).resolve().parents[1]
+# The last commit before issue 14 changed the study analysis.
+BASELINE_REV = "0dcffbb"
+
+
+def baseline_module(rev: str):
+    """Return studies/analysis.py at git revision `rev`, imported as its own module."""
+    source = subprocess.run(
+        ["git", "-C", str(REPO), "show", f"{rev}:studies/analysis.py"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    path = Path(tempfile.mkdtemp(prefix="baseline-analysis-")) / "analysis_baseline.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("analysis_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def naive_bootstrap(ratings, metrics, questions, n_boot, seed):
@@ -79,41 +109,43 @@ def naive_bootstrap(ratings, metrics, questions, n_boot, seed):
                 reps[("diff", kind)].append(reps[("srgr", kind)][-1] - reps[("l1div", kind)][-1])
             m_num: dict[int, float] = defaultdict(float)
             m_den: dict[int, float] = defaultdict(float)
-            m_x: dict[int, float] = defaultdict(float)
-            m_n: dict[int, int] = defaultdict(int)
             for s in sidx[b].tolist():
                 if s in counts:
                     m = method_of[s]
                     m_num[m] += sums[s]
                     m_den[m] += counts[s]
-                    m_x[m] += metric["srgr"][s]
-                    m_n[m] += 1
-            labels = sorted(m_num)
-            y_m = [m_num[m] / m_den[m] for m in labels]
-            x_m = [m_x[m] / m_n[m] for m in labels]
-            reps[("method_level", "spearman")].append(stats.spearmanr(x_m, y_m).statistic)
-            reps[("method_mean", 0)].append(y_m[0])
+            first = min(m_num)
+            reps[("method_mean", 0)].append(m_num[first] / m_den[first])
         out[q] = reps
     return out
 
 
+def naive_p(replicates, estimate):
+    """The two-sided bootstrap p of the bias-shifted replicates, counted by hand."""
+    centred = [r - (statistics.fmean(replicates) - estimate) for r in replicates]
+    far = min(sum(r <= 0 for r in centred), sum(r >= 0 for r in centred))
+    return min(1.0, 2 * (1 + far) / (1 + len(centred)))
+
+
 def compare(ours, naive, questions, confidence):
-    """Largest |difference| between our bootstrap CIs and the reference's, over all of them."""
+    """Largest |difference| between our bootstrap CIs and p-values and the reference's."""
     worst = 0.0
     for q in questions:
         reps = naive[q]
-        for name in ("srgr", "l1div"):
-            for kind in sa.KINDS:
-                entry = ours["correlations"][q][name][kind]
-                ref, _, _ = sa._percentile_ci(np.array(reps[(name, kind)]), confidence)
-                worst = max(worst, *np.abs(np.subtract(entry["ci_percentile"], ref)))
-        for kind in sa.KINDS:
-            entry = ours["comparison"][q]["paired_bootstrap"][kind]
-            ref, _, _ = sa._percentile_ci(np.array(reps[("diff", kind)]), confidence)
+        entries = [
+            (ours["correlations"][q][name][kind], reps[(name, kind)])
+            for name in ("srgr", "l1div")
+            for kind in sa.KINDS
+        ]
+        entries += [
+            (ours["comparison"][q]["paired_bootstrap"][kind], reps[("diff", kind)])
+            for kind in sa.KINDS
+        ]
+        for entry, replicates in entries:
+            ref, _, _ = sa._percentile_ci(np.array(replicates), confidence)
             worst = max(worst, *np.abs(np.subtract(entry["ci_percentile"], ref)))
-        entry = ours["correlations_method_level"][q]["srgr"]["spearman"]
-        ref, _, _ = sa._percentile_ci(np.array(reps[("method_level", "spearman")]), confidence)
-        worst = max(worst, *np.abs(np.subtract(entry["ci_percentile"], ref)))
+            estimate = entry.get("r", entry.get("diff"))
+            worst = max(worst, abs(entry["p"] - naive_p(replicates, estimate)))
         first = ours["method_labels"][0]
         ref, _, _ = sa._percentile_ci(np.array(reps[("method_mean", 0)]), confidence)
         worst = max(worst, *np.abs(np.subtract(ours["methods"][first][q]["ci_two_way"], ref)))
@@ -129,6 +161,7 @@ def main() -> None:
     parser.add_argument("--questions", type=int, default=2)
     parser.add_argument("--n-boot", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--baseline-rev", default=BASELINE_REV)
     args = parser.parse_args()
 
     questions = [f"q{i}" for i in range(args.questions)]
@@ -140,6 +173,10 @@ def main() -> None:
         questions=questions,
         seed=0,
     )
+    # The page's inputs: a second SRGR column (÷ 0.165: the per-clip value times the window's
+    # mean semantic score / 0.165, which varies from window to window).
+    weight = np.random.default_rng(1).uniform(0.02, 0.3, len(metrics["srgr"]))
+    page_metrics = {**metrics, "srgr_beat": (np.array(metrics["srgr"]) * weight / 0.165).tolist()}
     print(
         f"study: {args.participants} participants × {args.per_participant} clips, "
         f"{args.methods} methods × {args.clips_per_method} clips, {args.questions} questions, "
@@ -149,16 +186,38 @@ def main() -> None:
         f"machine: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}, "
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}"
     )
+    old = baseline_module(args.baseline_rev)
 
     def report(n_boot):
         return sa.study_report(ratings, metrics, n_boot=n_boot, seed=0, attention=attention)
 
-    times = []
+    def page_report():
+        return sa.study_report(
+            ratings,
+            page_metrics,
+            extra_compare=[("srgr_beat", "l1div")],
+            n_boot=args.n_boot,
+            seed=0,
+            attention=attention,
+        )
+
+    def baseline_report():
+        return old.study_report(ratings, metrics, n_boot=args.n_boot, seed=0, attention=attention)
+
+    runs: dict[str, list[float]] = {"baseline": [], "same inputs": [], "page": []}
+    ours = None
     for _ in range(args.repeats):
-        t = time.perf_counter()
-        ours = report(args.n_boot)
-        times.append(time.perf_counter() - t)
-    ours_s = statistics.median(times)
+        for name, run in (
+            ("baseline", baseline_report),
+            ("same inputs", lambda: report(args.n_boot)),
+            ("page", page_report),
+        ):
+            t = time.perf_counter()
+            result = run()
+            runs[name].append(time.perf_counter() - t)
+            if name == "same inputs":
+                ours = result
+    ours_s = statistics.median(runs["same inputs"])
     rest = []
     for _ in range(args.repeats):
         t = time.perf_counter()
@@ -166,7 +225,7 @@ def main() -> None:
         rest.append(time.perf_counter() - t)
     rest_s = statistics.median(rest)
     tracemalloc.start()
-    report(args.n_boot)
+    page_report()
     peak = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
 
@@ -179,15 +238,29 @@ def main() -> None:
     naive_boot_s = time.perf_counter() - t
     worst = compare(ours, naive, questions, sa.CONFIDENCE)
 
+    def listing(name):
+        return ", ".join(f"{x:.3f}" for x in runs[name])
+
     boot_s = ours_s - rest_s
-    print(f"ours: full report {ours_s:.3f} s (runs {', '.join(f'{x:.3f}' for x in times)})")
+    base_s, page_s = statistics.median(runs["baseline"]), statistics.median(runs["page"])
+    print(f"before issue 14 ({args.baseline_rev}): {base_s:.3f} s (runs {listing('baseline')})")
+    print(f"ours, same inputs: {ours_s:.3f} s (runs {listing('same inputs')})")
+    print(f"ours, the page's inputs: {page_s:.3f} s (runs {listing('page')})")
+    # Medians follow the load of a shared box; the fastest runs are the least disturbed.
+    fastest = {name: min(times) for name, times in runs.items()}
     print(
-        f"      of which without the bootstrap (n_boot=0) {rest_s:.3f} s; tracemalloc peak {peak:.0f} MiB"
+        f"ratio ours / before, same inputs: {ours_s / base_s:.2f} (medians), "
+        f"{fastest['same inputs'] / fastest['baseline']:.2f} (fastest runs)"
     )
+    print(
+        f"ratio ours / before, the page's inputs: {page_s / base_s:.2f} (medians), "
+        f"{fastest['page'] / fastest['baseline']:.2f} (fastest runs)"
+    )
+    print(f"      without the bootstrap (n_boot=0) {rest_s:.3f} s; tracemalloc peak {peak:.0f} MiB")
     print(f"reference: bootstrap loops {naive_boot_s:.1f} s + the same non-bootstrap part")
-    print(f"ratio, full report: {(naive_boot_s + rest_s) / ours_s:.1f}×")
-    print(f"ratio, bootstrap part only: {naive_boot_s / boot_s:.1f}×")
-    print(f"largest CI difference vs the reference: {worst:.2e} (tolerance {TOLERANCE:g})")
+    print(f"ratio reference / ours, full report: {(naive_boot_s + rest_s) / ours_s:.1f}×")
+    print(f"ratio reference / ours, bootstrap part only: {naive_boot_s / boot_s:.1f}×")
+    print(f"largest CI or p difference vs the reference: {worst:.2e} (tolerance {TOLERANCE:g})")
     if worst > TOLERANCE:
         raise SystemExit("bootstrap replicates differ from the reference")
 
