@@ -95,8 +95,9 @@ class ClassAgreement:
 
 @dataclass(frozen=True)
 class RaterAgreement:
-    """One rater against the per-frame majority of the other raters (frames where the others tie
-    or nobody else rated are left out): raw agreement and Cohen's κ."""
+    """One rater against the other raters' per-frame plurality label (their most common label,
+    used only where no other label has as many of their votes; frames where the others tie or
+    nobody else rated are left out): raw agreement and Cohen's κ."""
 
     rater: Hashable
     percent: Measure
@@ -108,8 +109,9 @@ class NominalStats:
     """Additive sufficient statistics of nominal labels 0..n_classes−1 for one take or a pool.
 
     ``pair_confusion[r, s, a, b]``: frames where rater r said a and rater s said b;
-    ``consensus_confusion[r, a, b]``: frames where r said a and the strict majority of the others
-    said b; ``coincidences``: Krippendorff's coincidence matrix (values = class ids);
+    ``consensus_confusion[r, a, b]``: frames where r said a and the unique plurality label of the
+    others (their most common label, with no tie; not necessarily more than half) was b;
+    ``coincidences``: Krippendorff's coincidence matrix (values = class ids);
     ``fleiss_*``: over frames every rater of the take rated, the unit count, Σ P_i and the per-class
     rating totals; ``label_counts``: ratings per class; ``frames``: grid frames.
     """
@@ -190,10 +192,17 @@ def pool(stats: Iterable[NominalStats]) -> NominalStats:
     label_counts = np.zeros(n_classes, dtype=np.int64)
     fleiss_totals = np.zeros(n_classes, dtype=np.int64)
     for item in stats:
-        index = np.array([raters[rater] for rater in item.raters], dtype=np.int64)
         v = item.n_classes
-        pair[np.ix_(index, index, np.arange(v), np.arange(v))] += item.pair_confusion
-        consensus[np.ix_(index, np.arange(v), np.arange(v))] += item.consensus_confusion
+        k = len(item.raters)
+        index = np.array([raters[rater] for rater in item.raters], dtype=np.int64)
+        if np.array_equal(index, np.arange(k)):
+            # The usual case (every take has the first raters in the same order): plain slices,
+            # several times cheaper than fancy indexing in a bootstrap that pools thousands of times.
+            pair[:k, :k, :v, :v] += item.pair_confusion
+            consensus[:k, :v, :v] += item.consensus_confusion
+        else:
+            pair[index[:, None], index[None, :], :v, :v] += item.pair_confusion
+            consensus[index, :v, :v] += item.consensus_confusion
         coincidences[:v, :v] += item.coincidences
         label_counts[:v] += item.label_counts
         fleiss_totals[:v] += item.fleiss_category_totals
@@ -407,7 +416,8 @@ def confusion_matrix(data: npt.ArrayLike | NominalStats) -> IntArray:
 
 
 def rater_agreement(data: npt.ArrayLike | NominalStats) -> list[RaterAgreement]:
-    """Return each rater's raw agreement and κ against the per-frame majority of the others."""
+    """Return each rater's raw agreement and κ against the others' per-frame unique plurality
+    label (``n`` = the frames where the others have one)."""
     stats = _as_stats(data)
     results = []
     for index, rater in enumerate(stats.raters):
@@ -416,7 +426,7 @@ def rater_agreement(data: npt.ArrayLike | NominalStats) -> list[RaterAgreement]:
         if frames:
             percent = Measure(float(np.trace(confusion)) / frames, "", frames)
         else:
-            percent = _undefined("no frame with a clear majority of other raters")
+            percent = _undefined("no frame where the other raters have a unique most common label")
         results.append(RaterAgreement(rater, percent, _kappa(confusion)))
     return results
 

@@ -236,8 +236,9 @@ class SemanticFusion(_CellResult):
 class EmotionFusion(_CellResult):
     """Fused emotion labels of one take; each property is an array with one entry per frame.
 
-    ``label`` is the majority class of the raters covering the frame; frames no rater covers get
-    neutral (0, BEAT's loader default) and are counted in ``uncovered_frames``. ``is_tie`` marks
+    ``label`` is the plurality class of the raters covering the frame (the class most of them
+    chose, not necessarily more than half; ties broken as in ``fuse_emotion``); frames no rater
+    covers get neutral (0, BEAT's loader default) and are counted in ``uncovered_frames``. ``is_tie`` marks
     frames where two or more classes had the most votes; ``tie_frames`` counts them and
     ``tie_frames_by_id`` those where the rater weights tied too and the lower class id decided.
     ``rater_weights[r]`` is rater r's mean pairwise frame agreement with the others (NaN when r

@@ -162,7 +162,7 @@ def test_confusion_and_per_class_by_hand():
     assert by_class[2].percent.value == 1.0 and by_class[2].specific.value == 1.0
 
 
-def test_rater_against_the_majority_of_the_others_by_hand():
+def test_rater_against_the_unique_plurality_of_the_others_by_hand():
     labels = np.array(
         [
             [0, 1, 1, 2, 2],
@@ -171,10 +171,18 @@ def test_rater_against_the_majority_of_the_others_by_hand():
         ]
     )
     first, second, _ = rater_agreement(labels)
-    # Rater 0: others' majority 0, 1, 2, (2 vs 0 tie → left out), 2 → agrees 3 of 4.
+    # Rater 0: others' most common label 0, 1, 2, (2 vs 0 tie → left out), 2 → agrees 3 of 4.
     assert first.percent == Measure(0.75, "", 4)
     # Rater 1: others 0, 1, (1 vs 2 tie), (2 vs 0 tie) → agrees 2 of 2.
     assert second.percent == Measure(1.0, "", 2) and second.kappa.value == pytest.approx(1.0)
+
+
+def test_the_others_consensus_is_a_plurality_not_a_strict_majority():
+    # Rater 0 against four others: frame 0 the others say 1, 1, 2, 3 (label 1 has two of four
+    # votes, not more than half, and still counts); frame 1 they tie 1, 1, 2, 2 (left out).
+    labels = np.array([[1, 1], [1, 1], [1, 1], [2, 2], [3, 2]])
+    first = rater_agreement(labels)[0]
+    assert first.percent == Measure(1.0, "", 1)
 
 
 # --- degenerate inputs: a value or None with a reason, never an exception -----------------------
@@ -351,6 +359,10 @@ def test_pooled_stats_equal_stats_of_the_concatenated_takes():
         pytest.approx(krippendorff_alpha(together).value, abs=1e-12)
     )
     np.testing.assert_array_equal(confusion_matrix(pooled), confusion_matrix(together))
+    # Each rater against the others' plurality follows the rater across takes (and orders).
+    by_rater = {row.rater: row for row in rater_agreement(pooled)}
+    for row in rater_agreement(together):
+        assert by_rater[row.rater] == row
     assert (takes[0] + takes[1]).raters == ("ana", "bo", "cy")
 
 
