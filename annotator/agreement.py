@@ -723,8 +723,8 @@ def _stats_from_codes(
         top = others.max(axis=0, initial=0)
         unique_top = (others == top).sum(axis=0) == 1
         clear = mask[r] & (top > 0) & unique_top
-        majority = np.argmax(others[:, clear], axis=0)
-        counts = np.bincount(codes[r, clear] * v + majority, minlength=v * v)
+        plurality = np.argmax(others[:, clear], axis=0)
+        counts = np.bincount(codes[r, clear] * v + plurality, minlength=v * v)
         consensus[r] = counts.reshape(v, v)
     complete = mask.all(axis=0) if n_raters >= 2 else np.zeros(n_frames, dtype=bool)
     unit_counts = class_counts[:, complete].astype(np.int64)

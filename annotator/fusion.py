@@ -434,11 +434,16 @@ def _runs(edges: IntArray, columns: tuple[np.ndarray, ...], fps: float) -> Frame
     run_cells = np.concatenate(([0], np.flatnonzero(changes) + 1))
     first = edges[run_cells]
     last = np.append(first[1:], edges[-1]) - 1
+    start, end = _row_times(first, last, fps)
+    return FrameRuns(fps, first, last, start, end, tuple(column[run_cells] for column in columns))
+
+
+def _row_times(first: IntArray, last: IntArray, fps: float) -> tuple[FloatArray, FloatArray]:
+    """Return the ms-rounded BEAT row times of frames first..last: (a − ½)/fps (0 for frame 0)
+    and (b + ½)/fps, so that BEAT's rule at fps gives exactly those frames to the row."""
     start = np.where(first == 0, 0.0, (first - 0.5) / fps)
     end = (last + 0.5) / fps
-    start = np.round(start * 1000.0) / 1000.0
-    end = np.round(end * 1000.0) / 1000.0
-    return FrameRuns(fps, first, last, start, end, tuple(column[run_cells] for column in columns))
+    return np.round(start * 1000.0) / 1000.0, np.round(end * 1000.0) / 1000.0
 
 
 def fuse_semantic(
@@ -520,6 +525,118 @@ def fuse_semantic(
             "consensus_level": consensus_level.astype(np.int8),
         },
         mode=mode,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class ConsensusGestures:
+    """The consensus gestures of one take (see :func:`consensus_gestures`), one entry per gesture.
+
+    Gesture k holds frames ``first_frame[k]..last_frame[k]`` (inclusive), written as
+    ``start[k]``..``end[k]`` seconds (BEAT row times, ms, as :func:`frames_to_runs`); ``level`` is
+    its consensus level (1–10), ``mean_score`` the mean of the fused score over its frames,
+    ``raters`` how many of the take's ``n_raters`` raters have a gesture segment on at least one of
+    its frames, and :meth:`keywords` its consensus keyword ids (sorted, distinct)."""
+
+    fps: float
+    n_raters: int
+    first_frame: IntArray
+    last_frame: IntArray
+    start: FloatArray
+    end: FloatArray
+    level: IntArray
+    mean_score: FloatArray
+    raters: IntArray
+    keyword_ids: IntArray
+    keyword_offsets: IntArray
+
+    def __len__(self) -> int:
+        return int(self.first_frame.size)
+
+    def keywords(self, index: int) -> IntArray:
+        """Return the sorted distinct consensus keyword ids of gesture ``index``."""
+        return self.keyword_ids[self.keyword_offsets[index] : self.keyword_offsets[index + 1]]
+
+
+def consensus_gestures(raters: Sequence[Segments], fused: SemanticFusion) -> ConsensusGestures:
+    """Return the take's consensus gestures: maximal runs of frames on which more than half of
+    the n raters stay inside one and the same gesture segment (level ≥ 1).
+
+    Frame i is *supported* when more than half of the raters have a gesture segment at i (the
+    first-row rule on start-sorted segments, as everywhere); frames i − 1 and i belong to one
+    gesture when more than half of the raters have the same segment at both. So a gap in the
+    majority ends a gesture, and so do back-to-back gestures that most raters mark as separate
+    segments; one rater cutting where the others do not cuts nothing. A gesture's level is the
+    level with the most rater-frames among its frames (tie → the higher level). ``fused`` is
+    ``fuse_semantic`` of the same raters: its score is averaged and its consensus keywords
+    collected over each gesture's frames.
+    """
+    ordered = [segments.sorted_by_start() for segments in raters]
+    n_raters = len(ordered)
+    grid = _Grid.build(ordered, n_frames=fused.n_frames, fps=fused.fps)
+    if n_raters != fused.n_raters or not np.array_equal(grid.edges, fused.cell_edges):
+        raise ValueError("fused is not the fusion of these raters' segments")
+    n_cells = grid.n_cells
+    gesture_row = np.full((n_raters, n_cells), NO_LABEL, dtype=np.int64)
+    levels = np.full((n_raters, n_cells), NO_LABEL, dtype=np.int64)
+    for row, (segments, cover) in enumerate(zip(ordered, grid.covers, strict=True)):
+        # Index −1 (no segment) picks the appended level −1.
+        level = np.append(segments.values, NO_LABEL)[cover]
+        marked = level >= 1
+        gesture_row[row] = np.where(marked, cover, NO_LABEL)
+        levels[row] = np.where(marked, level, NO_LABEL)
+    marked = gesture_row >= 0
+    supported = 2 * marked.sum(axis=0) > n_raters
+    continues = np.zeros(n_cells, dtype=bool)
+    same = marked[:, 1:] & (gesture_row[:, 1:] == gesture_row[:, :-1])
+    continues[1:] = 2 * same.sum(axis=0) > n_raters
+    begins = supported & ~continues
+    n_gestures = int(begins.sum())
+
+    inside = np.flatnonzero(supported)
+    gesture_of = (np.cumsum(begins) - 1)[inside]
+    lengths = grid.lengths[inside]
+    # A gesture's cells are consecutive, so each one is a block of `inside`.
+    last_of_block = np.append(np.flatnonzero(np.diff(gesture_of)), inside.size - 1)
+    first_frame = grid.edges[np.flatnonzero(begins)]
+    last_frame = grid.edges[inside[last_of_block] + 1] - 1 if n_gestures else first_frame
+    frames = np.bincount(gesture_of, weights=lengths, minlength=n_gestures)
+    score = fused.cell_values["score"][inside].astype(np.float64)
+    mean_score = np.bincount(gesture_of, weights=score * lengths, minlength=n_gestures) / (
+        np.maximum(frames, 1)
+    )
+    votes = np.zeros(n_gestures * (MAX_LEVEL + 1))
+    raters_on = np.zeros(n_gestures, dtype=np.int64)
+    for row in range(n_raters):
+        on = levels[row, inside] >= 0
+        keys = gesture_of[on] * (MAX_LEVEL + 1) + levels[row, inside][on]
+        votes += np.bincount(keys, weights=lengths[on], minlength=votes.size)
+        raters_on += np.bincount(gesture_of[on], minlength=n_gestures) > 0
+    # Reversed so that argmax's first maximum is the highest level.
+    votes = votes.reshape(n_gestures, MAX_LEVEL + 1)
+    level = MAX_LEVEL - np.argmax(votes[:, ::-1], axis=1) if n_gestures else np.zeros(0)
+
+    keyword = fused.cell_values["consensus_keyword"][inside].astype(np.int64)
+    named = keyword >= 0
+    pairs = np.unique(np.stack((gesture_of[named], keyword[named]), axis=1), axis=0)
+    counts = (
+        np.bincount(pairs[:, 0], minlength=n_gestures)
+        if pairs.size
+        else np.zeros(n_gestures, dtype=np.int64)
+    )
+    start, end = _row_times(first_frame, last_frame, fused.fps)
+    return ConsensusGestures(
+        fps=fused.fps,
+        n_raters=n_raters,
+        first_frame=first_frame.astype(np.int64),
+        last_frame=last_frame.astype(np.int64),
+        start=start,
+        end=end,
+        level=level.astype(np.int64),
+        mean_score=mean_score,
+        raters=raters_on,
+        keyword_ids=pairs[:, 1].astype(np.int64) if pairs.size else np.zeros(0, dtype=np.int64),
+        keyword_offsets=np.concatenate(([0], np.cumsum(counts))).astype(np.int64),
     )
 
 
