@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import os
 import shutil
 import uuid
+from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +27,95 @@ SCORE_DECIMALS = 4
 MEDIA_KINDS = (TakeFile.Kind.BVH, TakeFile.Kind.WAV, TakeFile.Kind.TEXTGRID, TakeFile.Kind.FACIAL)
 
 
+GESTURE_FOLDER = "gestures"
+# What each exported file is, by name pattern: written into the manifest so that the folder
+# explains itself to whoever trains on it or counts from it.
+FILE_DESCRIPTIONS = {
+    "sem/<stem>.txt": (
+        "BEAT semantic rows of the fused labels (tab-separated: label, start, end, duration, "
+        "score, keyword). A row ends wherever the fused score, consensus level or consensus "
+        "keyword changes, so one gesture is often several rows: count gestures from "
+        "gestures/<stem>.csv, not from these rows. Read with BEAT's rule at the manifest's fps "
+        "they give <stem>.sem.npy exactly."
+    ),
+    "<stem>.sem.npy": "The fused semantic score per frame at the manifest's fps (float32, 0–1).",
+    "gestures/<stem>.csv": (
+        "One row per consensus gesture: a maximal run of frames on which more than half of the "
+        "take's raters stay inside one and the same gesture segment (level ≥ 1). Columns: start "
+        "and end (s, BEAT row times: BEAT's rule at fps gives exactly first_frame..last_frame), "
+        "first_frame, last_frame, level (the level with the most rater-frames, ties to the "
+        "higher) and label, mean_score (mean fused score over its frames), keywords (the "
+        "consensus keywords on its frames, in transcript order, space-separated), raters (how "
+        "many raters have a gesture segment on at least one of its frames) of take_raters."
+    ),
+    "emo/<stem>.csv": (
+        "BEAT emotion rows of the fused labels (name, start, end, duration, class id), one row "
+        "per run of equal fused class; read with BEAT's rule they give <stem>.emo.npy exactly."
+    ),
+    "<stem>.emo.npy": "The fused emotion class per frame at the manifest's fps (int8, 0–7).",
+    "<stem>.bvh, .wav, .TextGrid, .json": (
+        "The take's motion, audio, transcript and facial files as imported (with_media only)."
+    ),
+}
+
+
 class ExportError(Exception):
     """An export that cannot be written; nothing was left at the destination."""
+
+
+@dataclass(frozen=True)
+class GestureRow:
+    """One consensus gesture of a take, as a row of gestures/<stem>.csv."""
+
+    start: float
+    end: float
+    first_frame: int
+    last_frame: int
+    level: int
+    label: str
+    mean_score: float
+    keywords: str
+    raters: int
+    take_raters: int
+
+
+GESTURE_COLUMNS = tuple(field.name for field in fields(GestureRow))
+
+
+def write_gestures(path: Path, rows: list[GestureRow]) -> None:
+    """Write consensus gesture rows as CSV with a header (times in ms, scores with 4 decimals)."""
+    with open(path, "w", encoding="utf-8", newline="") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(GESTURE_COLUMNS)
+        for row in rows:
+            values = astuple(row)
+            writer.writerow(
+                [f"{row.start:.3f}", f"{row.end:.3f}", *values[2:6], f"{row.mean_score:.4f}"]
+                + list(values[7:])
+            )
+
+
+def read_gestures(path: Path) -> list[GestureRow]:
+    """Return the rows of a gestures/<stem>.csv file, in file order."""
+    with open(path, encoding="utf-8", newline="") as handle:
+        reader = csv.DictReader(handle)
+        if tuple(reader.fieldnames or ()) != GESTURE_COLUMNS:
+            raise ValueError(f"{path}: columns {reader.fieldnames}, expected {GESTURE_COLUMNS}")
+        return [
+            GestureRow(
+                start=float(line["start"]),
+                end=float(line["end"]),
+                first_frame=int(line["first_frame"]),
+                last_frame=int(line["last_frame"]),
+                level=int(line["level"]),
+                label=line["label"],
+                mean_score=float(line["mean_score"]),
+                keywords=line["keywords"],
+                raters=int(line["raters"]),
+                take_raters=int(line["take_raters"]),
+            )
+            for line in reader
+        ]
 
 
 def _semantic_files(ratings, work: Path, *, fps: float, mode: str) -> dict:
@@ -55,7 +144,29 @@ def _semantic_files(ratings, work: Path, *, fps: float, mode: str) -> dict:
         if level[k] >= 0:
             frames[runs.first_frame[k] : runs.last_frame[k] + 1] = rounded[k]
     np.save(work / f"{take.stem}.sem.npy", frames)
-    return {"sem_raters": ratings.raters, "sem_rows": len(rows)}
+    gestures = fusion.consensus_gestures(ratings.segments, fused)
+    gesture_rows = [
+        GestureRow(
+            start=float(gestures.start[k]),
+            end=float(gestures.end[k]),
+            first_frame=int(gestures.first_frame[k]),
+            last_frame=int(gestures.last_frame[k]),
+            level=int(gestures.level[k]),
+            label=SEM_LEVEL_LABELS[int(gestures.level[k])],
+            mean_score=float(np.round(gestures.mean_score[k], SCORE_DECIMALS)),
+            keywords=" ".join(words.get(int(i), "") for i in gestures.keywords(k)).strip(),
+            raters=int(gestures.raters[k]),
+            take_raters=gestures.n_raters,
+        )
+        for k in range(len(gestures))
+    ]
+    (work / GESTURE_FOLDER).mkdir(exist_ok=True)
+    write_gestures(work / GESTURE_FOLDER / f"{take.stem}.csv", gesture_rows)
+    return {
+        "sem_raters": ratings.raters,
+        "sem_rows": len(rows),
+        "consensus_gestures": len(gesture_rows),
+    }
 
 
 def _emotion_files(ratings, work: Path, *, fps: float) -> dict:
@@ -85,6 +196,18 @@ def _copy_media(take: Take, work: Path) -> None:
             open(work / Path(stored.file.name).name, "wb") as sink,
         ):
             shutil.copyfileobj(source, sink, 1 << 20)
+
+
+def _file_descriptions(kinds: list[str], *, with_media: bool) -> dict[str, str]:
+    """Return the descriptions of the kinds of file this export holds, by name pattern."""
+    wanted = []
+    if AnnotationProject.Kind.SEMANTIC in kinds:
+        wanted += ["sem/<stem>.txt", "<stem>.sem.npy", f"{GESTURE_FOLDER}/<stem>.csv"]
+    if AnnotationProject.Kind.EMOTION in kinds:
+        wanted += ["emo/<stem>.csv", "<stem>.emo.npy"]
+    if with_media:
+        wanted.append("<stem>.bvh, .wav, .TextGrid, .json")
+    return {pattern: FILE_DESCRIPTIONS[pattern] for pattern in wanted}
 
 
 def labels_export(
@@ -152,6 +275,7 @@ def labels_export(
                 for project in projects
             ],
             "takes": takes,
+            "file_descriptions": _file_descriptions(kinds, with_media=with_media),
             "files": hashes,
             "content_hash": combined,
         }

@@ -11,23 +11,25 @@ from annotator.fusion import Segments, consensus_gestures, fuse_semantic
 FPS = 15.0
 
 
-def _covering(segments: Segments, n_frames: int) -> list[int]:
+def _covering(segments: Segments, n_frames: int, fps: float) -> list[int]:
     """Per frame, the index (in start order) of the rater's first segment with start ≤ t ≤ end."""
     order = sorted(range(len(segments)), key=lambda k: segments.starts[k])
     out = []
     for i in range(n_frames):
-        t = i / FPS
+        t = i / fps
         out.append(next((k for k in order if segments.starts[k] <= t <= segments.ends[k]), -1))
     return out
 
 
-def _loop_gestures(raters: list[Segments], n_frames: int, score, keyword) -> list[dict]:
+def loop_gestures(raters: list[Segments], n_frames: int, fps: float, score, keyword) -> list[dict]:
+    """Return the consensus gestures by the definition, frame by frame (score and keyword are the
+    fused per-frame arrays the gestures summarise)."""
     n = len(raters)
     # Per rater and frame: the covering segment when it is a gesture (level ≥ 1), else None.
     marks = []
     for segments in raters:
         row = []
-        for k in _covering(segments, n_frames):
+        for k in _covering(segments, n_frames, fps):
             row.append(k if k >= 0 and segments.values[k] >= 1 else None)
         marks.append(row)
     gestures: list[list[int]] = []
@@ -73,7 +75,7 @@ def _loop_gestures(raters: list[Segments], n_frames: int, score, keyword) -> lis
 def _check(raters: list[Segments], n_frames: int, mode: str = "product") -> None:
     fused = fuse_semantic(raters, n_frames=n_frames, fps=FPS, mode=mode)
     got = consensus_gestures(raters, fused)
-    want = _loop_gestures(raters, n_frames, fused.score, fused.consensus_keyword)
+    want = loop_gestures(raters, n_frames, FPS, fused.score, fused.consensus_keyword)
     assert len(got) == len(want)
     for k, expected in enumerate(want):
         assert got.first_frame[k] == expected["first"]

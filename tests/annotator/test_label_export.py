@@ -12,8 +12,13 @@ import pytest
 from django.core.management import CommandError, call_command
 from django.urls import reverse
 
-from core_model.formats import read_emo, read_sem
+from annotator import fusion
+from annotator.label_export import GestureRow, read_gestures, write_gestures
+from annotator.models import Take
+from annotator.ratings import project_ratings
+from core_model.formats import SEM_LEVEL_LABELS, read_emo, read_sem
 from tests.annotator.factories import import_rater_labels, make_project, make_rater
+from tests.annotator.test_consensus_gestures import loop_gestures
 
 pytestmark = pytest.mark.django_db
 
@@ -157,3 +162,76 @@ def test_no_annotations_is_a_clear_error(demo_dir, tmp_path):
         call_command("export_labels", "empty", str(tmp_path / "x"), stdout=io.StringIO())
     assert not (tmp_path / "x").exists()
     assert Path(tmp_path).is_dir()
+
+
+def test_the_gesture_list_has_one_row_per_consensus_gesture_and_reads_back(rated, tmp_path):
+    out = tmp_path / "export"
+    call_command("export_labels", "sem", str(out), "--fps", "30", stdout=io.StringIO())
+    manifest = json.loads((out / "manifest.json").read_text())
+    semantic, _ = rated
+    fps = 30.0
+    cut_rows = gestures = 0
+    for ratings in project_ratings(semantic, fps=fps):
+        stem = ratings.take.stem
+        words = dict(Take.objects.get(stem=stem).words.values_list("index", "text"))
+        rows = read_gestures(out / "gestures" / f"{stem}.csv")
+        assert manifest["takes"][stem]["consensus_gestures"] == len(rows)
+        # Expected gestures from the per-frame loop over the raters' segments, at the export's
+        # fps; the loop reads the fused score and keyword the sem.npy and sem rows were made of.
+        fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=fps)
+        want = loop_gestures(
+            ratings.segments, ratings.n_frames, fps, fused.score, fused.consensus_keyword
+        )
+        assert len(rows) == len(want) > 0
+        sem = np.load(out / f"{stem}.sem.npy")
+        for row, expected in zip(rows, want, strict=True):
+            assert (row.first_frame, row.last_frame) == (expected["first"], expected["last"])
+            assert row.level == expected["level"] and row.label == SEM_LEVEL_LABELS[row.level]
+            assert row.raters == expected["raters"] and row.take_raters == 3
+            assert row.keywords == " ".join(words[i] for i in expected["keywords"])
+            assert row.mean_score == pytest.approx(expected["mean_score"], abs=5e-5 + 1e-9)
+            assert row.mean_score == pytest.approx(
+                float(sem[row.first_frame : row.last_frame + 1].mean()), abs=1e-4
+            )
+            covered = [i for i in range(ratings.n_frames) if row.start <= i / fps <= row.end]
+            assert covered == list(range(row.first_frame, row.last_frame + 1))
+        gestures += len(rows)
+        cut_rows += sum(1 for r in read_sem(out / "sem" / f"{stem}.txt") if r.score > 0)
+    # The point of the file: the BEAT rows cut gestures wherever the fused score changes.
+    assert cut_rows > gestures
+
+
+def test_the_manifest_describes_every_file_it_lists(rated, tmp_path):
+    out = tmp_path / "export"
+    call_command("export_labels", "sem", "emo", str(out), "--with-media", stdout=io.StringIO())
+    manifest = json.loads((out / "manifest.json").read_text())
+    descriptions = manifest["file_descriptions"]
+    assert "gestures/<stem>.csv" in descriptions and "emo/<stem>.csv" in descriptions
+    stems = list(manifest["takes"])
+
+    def described(name: str) -> bool:
+        for pattern in descriptions:
+            for stem in stems:
+                head, *suffixes = pattern.replace("<stem>", stem).split(", ")
+                if name == head or any(name == f"{stem}{suffix}" for suffix in suffixes):
+                    return True
+        return False
+
+    assert [name for name in manifest["files"] if not described(name)] == []
+    only_sem = tmp_path / "sem-only"
+    call_command("export_labels", "sem", str(only_sem), stdout=io.StringIO())
+    kinds = json.loads((only_sem / "manifest.json").read_text())["file_descriptions"]
+    assert set(kinds) == {"sem/<stem>.txt", "<stem>.sem.npy", "gestures/<stem>.csv"}
+
+
+def test_gesture_rows_write_and_read_back_exactly(tmp_path):
+    rows = [
+        GestureRow(0.0, 1.033, 0, 15, 5, "05_iconic_l", 0.4567, 'big, "small"', 2, 3),
+        GestureRow(1.1, 2.0, 16, 29, 10, "10_metaphoric_h", 1.0, "", 3, 3),
+    ]
+    path = tmp_path / "g.csv"
+    write_gestures(path, rows)
+    assert read_gestures(path) == rows
+    assert path.read_text().splitlines()[0] == (
+        "start,end,first_frame,last_frame,level,label,mean_score,keywords,raters,take_raters"
+    )

@@ -12,7 +12,8 @@ from annotator.models import AnnotationProject
 
 class Command(BaseCommand):
     help = (
-        "Export fused labels as BEAT sem/emo files, per-frame .npy arrays and a manifest; "
+        "Export fused labels as BEAT sem/emo files, per-frame .npy arrays, one consensus "
+        "gesture list per take (gestures/<stem>.csv) and a manifest that describes each file; "
         "give a semantic and an emotion project to export both side by side."
     )
 
@@ -48,7 +49,8 @@ class Command(BaseCommand):
             parts = []
             if "sem_rows" in entry:
                 parts.append(
-                    f"{entry['sem_rows']} sem rows from {len(entry['sem_raters'])} rater(s)"
+                    f"{entry['sem_rows']} sem rows, {entry['consensus_gestures']} consensus "
+                    f"gesture(s), from {len(entry['sem_raters'])} rater(s)"
                 )
             if "emo_rows" in entry:
                 parts.append(
