@@ -198,6 +198,20 @@ def _copy_media(take: Take, work: Path) -> None:
             shutil.copyfileobj(source, sink, 1 << 20)
 
 
+def _project_entry(project: AnnotationProject, *, fps: float) -> dict:
+    """Return a project's manifest entry: its pooled agreement and what each number is."""
+    report = project_agreement_report(project, fps=fps, resamples=0)
+    return {
+        "slug": project.slug,
+        "kind": project.kind,
+        "agreement": report["pooled"],
+        "agreement_measures": {
+            key: {"name": report["measures"][key]["name"], "n": report["measures"][key]["n"]}
+            for key in report["pooled"]
+        },
+    }
+
+
 def _file_descriptions(kinds: list[str], *, with_media: bool) -> dict[str, str]:
     """Return the descriptions of the kinds of file this export holds, by name pattern."""
     wanted = []
@@ -266,14 +280,7 @@ def labels_export(
             "created_at": timezone.now().isoformat(),
             "fps": fps,
             "mode": mode,
-            "projects": [
-                {
-                    "slug": project.slug,
-                    "kind": project.kind,
-                    "agreement": project_agreement_report(project, fps=fps, resamples=0)["pooled"],
-                }
-                for project in projects
-            ],
+            "projects": [_project_entry(project, fps=fps) for project in projects],
             "takes": takes,
             "file_descriptions": _file_descriptions(kinds, with_media=with_media),
             "files": hashes,

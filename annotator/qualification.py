@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from django.db import transaction
 from django.utils import timezone
@@ -33,6 +35,12 @@ def gold_agreement(*, gold: Assignment, candidate: Assignment, kind: str) -> agr
     return agreement.percent_agreement(classes).pair(0, 1)
 
 
+def gold_score(measures: Sequence[agreement.Measure]) -> float:
+    """Return a rater's qualification score: the mean over the gold takes of their agreement with
+    gold, a take where it is undefined counting 0."""
+    return float(np.mean([m.value if m.value is not None else 0.0 for m in measures]))
+
+
 def qualification_evaluate(*, project: AnnotationProject, rater) -> Qualification:
     """Return the rater's qualification decided from their submitted gold-take annotations."""
     with transaction.atomic():
@@ -40,7 +48,7 @@ def qualification_evaluate(*, project: AnnotationProject, rater) -> Qualificatio
             project=project, rater=rater
         )
         per_take = {}
-        scores = []
+        measures = []
         golds = ProjectTake.objects.filter(
             project=project, gold_assignment__isnull=False
         ).select_related("gold_assignment__take", "take")
@@ -58,10 +66,10 @@ def qualification_evaluate(*, project: AnnotationProject, rater) -> Qualificatio
             )
             value = measure.value if measure.value is not None else 0.0
             per_take[project_take.take.stem] = {"value": value, "reason": measure.reason}
-            scores.append(value)
-        if not scores:
+            measures.append(measure)
+        if not measures:
             return qualification
-        qualification.score = float(np.mean(scores))
+        qualification.score = gold_score(measures)
         qualification.details = {"per_take": per_take, "threshold": project.qualification_threshold}
         passed = qualification.score >= project.qualification_threshold
         qualification.status = (

@@ -34,7 +34,12 @@ from annotator.forms import RaterInviteForm, TakeUploadForm
 from annotator.label_export import ExportError, labels_export
 from annotator.models import AnnotationProject, Assignment, ImportJob, TakeFile
 from annotator.onboarding import rater_join, raters_invite
-from annotator.project_agreement import DEFAULT_FLAG_BELOW, project_agreement_report_cached
+from annotator.project_agreement import (
+    DEFAULT_RESAMPLES,
+    counts_text,
+    interval_text,
+    project_agreement_report_cached,
+)
 from annotator.ranges import ranged_file_response
 from annotator.ratings import project_ratings
 from annotator.segments import AssignmentReadOnly
@@ -48,8 +53,6 @@ from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upl
 from config.worker_recovery import execution_is_stale
 
 _DOWNLOADABLE = {choice for choice, _ in TakeFile.Kind.choices}
-# The page answers in about a second on a few hundred takes; the command takes --resamples.
-AGREEMENT_PAGE_RESAMPLES = 200
 
 
 @login_required
@@ -310,22 +313,47 @@ def labels_download(request: HttpRequest, slug: str) -> HttpResponse:
 @staff_member_required
 def project_agreement(request: HttpRequest, slug: str) -> HttpResponse:
     project = get_object_or_404(AnnotationProject, slug=slug)
-    report = project_agreement_report_cached(project, resamples=AGREEMENT_PAGE_RESAMPLES)
+    # The same resamples and seed as `manage.py agreement SLUG --json` by default.
+    report = project_agreement_report_cached(project, resamples=DEFAULT_RESAMPLES)
     rows = [
         {
             "key": key,
+            "measure": report["measures"][key],
             "value": value,
             "ci": report["ci"].get(key, {}),
+            "n": counts_text(report["measures"][key].get("n", {})),
             "reason": report["reasons"].get(key, ""),
         }
         for key, value in report["pooled"].items()
+    ]
+    take_keys = list(report["pooled"])[:4]
+    take_rows = [
+        {
+            "stem": stem,
+            "raters": numbers["raters"],
+            "cells": [
+                {"value": numbers.get(key), "n": counts_text(numbers["n"].get(key, {}))}
+                for key in take_keys
+            ],
+        }
+        for stem, numbers in report["takes"].items()
+    ]
+    rater_rows = [
+        row
+        | {
+            "percent_interval": interval_text(row.get("percent_ci")),
+            "kappa_interval": interval_text(row.get("kappa_ci")),
+        }
+        for row in report["per_rater"]
     ]
     context = {
         "project": project,
         "report": report,
         "rows": rows,
-        "take_keys": list(report["pooled"])[:4],
-        "rater_svg": plots.rater_bars(report["per_rater"], threshold=DEFAULT_FLAG_BELOW),
+        "take_columns": [report["measures"][key] for key in take_keys],
+        "take_rows": take_rows,
+        "rater_rows": rater_rows,
+        "rater_svg": plots.rater_bars(report["per_rater"], threshold=report["flag_below"]),
         "confusion_svg": (
             plots.confusion_heatmap(report["confusion"]["labels"], report["confusion"]["matrix"])
             if report["confusion"]
@@ -356,10 +384,22 @@ def take_agreement(request: HttpRequest, slug: str, stem: str) -> HttpResponse:
         kind=project.kind,
     )
     report = project_agreement_report_cached(project, resamples=0)
+    numbers = report["takes"].get(stem, {})
+    rows = [
+        {
+            "key": key,
+            "measure": measure,
+            "value": numbers.get(key),
+            "n": counts_text(numbers.get("n", {}).get(key, {})),
+        }
+        for key, measure in report["measures"].items()
+        if key in numbers
+    ]
     context = {
         "project": project,
         "take": take,
         "timeline_svg": svg,
-        "numbers": report["takes"].get(stem, {}),
+        "raters": numbers.get("raters", []),
+        "rows": rows,
     }
     return render(request, "annotator/take_agreement.html", context)

@@ -118,3 +118,121 @@ def test_text_output_and_unknown_project(demo_dir):
     assert "segment_f1_iou50" in out.getvalue() and "rater rater_a" in out.getvalue()
     with pytest.raises(CommandError, match="no project"):
         call_command("agreement", "nope", stdout=io.StringIO())
+
+
+def test_every_measure_is_named_with_its_direction_and_n(demo_dir):
+    project = _rated(demo_dir, "sem", "semantic")
+    report = _json("sem")
+    frames = sum(r.n_frames for r in project_ratings(project))
+    measures = report["measures"]
+    assert set(measures) == set(report["pooled"])
+    for key, measure in measures.items():
+        assert measure["name"] and measure["short"], key
+        assert measure["n"]["takes"] == 2, key
+        assert set(measure["n"]) <= set(report["count_units"]), key
+    assert measures["cohen_kappa_presence_mean"]["name"] == (
+        "Cohen's κ, gesture presence, mean over rater pairs"
+    )
+    assert measures["cohen_kappa_presence_mean"]["n"] == {
+        "rater_pairs": 3,
+        "frames": frames,
+        "takes": 2,
+    }
+    # Semantic frames are all rated (no gesture = 0): Fleiss uses every frame, α every rating.
+    assert measures["fleiss_kappa_presence"]["n"]["frames"] == frames
+    assert measures["alpha_nominal_presence"]["n"]["pairable_ratings"] == 3 * frames
+    assert measures["onset_error_ms"]["higher_is_better"] is False
+    # F1 = 2·matched / (segments of both raters), summed over rater pairs.
+    for key in ("segment_f1_iou30", "segment_f1_iou50", "segment_f1_iou70"):
+        n = measures[key]["n"]
+        assert report["pooled"][key] == pytest.approx(
+            2 * n["matched_segment_pairs"] / n["segments"]
+        )
+    segments = sum(
+        len(s) for r in project_ratings(project) for s in r.segments
+    )  # each rater's segments meet the two other raters
+    assert measures["segment_f1_iou50"]["n"]["segments"] == 2 * segments
+    assert (
+        measures["onset_error_ms"]["n"]["matched_segment_pairs"]
+        == measures["segment_f1_iou50"]["n"]["matched_segment_pairs"]
+    )
+    for stem, numbers in report["takes"].items():
+        assert numbers["n"]["cohen_kappa_presence_mean"]["takes"] == 1, stem
+
+
+def test_the_report_says_how_it_resampled(demo_dir):
+    _rated(demo_dir, "emo", "emotion")
+    report = _json("emo", "--seed", "3")
+    assert report["bootstrap"]["resamples"] == 50 and report["bootstrap"]["seed"] == 3
+    assert report["bootstrap"]["confidence"] == 0.95
+    assert "takes" in report["bootstrap"]["method"]
+    assert _json("emo", "--seed", "3")["ci"] == report["ci"]
+
+
+def _plurality_confusions(matrix: np.ndarray, n_classes: int) -> list[np.ndarray]:
+    """Each rater's confusion against the others' unique most common label, frame by frame."""
+    out = []
+    for r in range(matrix.shape[0]):
+        confusion = np.zeros((n_classes, n_classes), dtype=int)
+        for i in range(matrix.shape[1]):
+            if matrix[r, i] < 0:
+                continue
+            others = [int(matrix[s, i]) for s in range(matrix.shape[0]) if s != r]
+            others = [label for label in others if label >= 0]
+            if not others:
+                continue
+            counts = {label: others.count(label) for label in set(others)}
+            top = max(counts.values())
+            winners = [label for label, c in counts.items() if c == top]
+            if len(winners) == 1:
+                confusion[int(matrix[r, i]), winners[0]] += 1
+        out.append(confusion)
+    return out
+
+
+def _kappa(confusion: np.ndarray) -> float | None:
+    total = confusion.sum()
+    if total == 0:
+        return None
+    observed = np.trace(confusion) / total
+    expected = sum(confusion[k].sum() * confusion[:, k].sum() for k in range(len(confusion)))
+    expected /= total**2
+    return None if expected >= 1 else (observed - expected) / (1 - expected)
+
+
+def test_per_rater_intervals_resample_takes_like_a_plain_bootstrap(demo_dir):
+    project = _rated(demo_dir, "sem", "semantic")
+    raters = ["rater_a", "rater_b", "rater_c"]
+    report = _json("sem", "--seed", "5")
+    per_take = []
+    for r in project_ratings(project):
+        levels = fusion.label_matrix(r.segments, n_frames=r.n_frames, fps=15.0, fill=0)
+        per_take.append(_plurality_confusions((levels >= 1).astype(int), 2))
+    rng = np.random.default_rng(5)
+    kappas = {name: [] for name in raters}
+    for _ in range(50):
+        picks = rng.integers(0, len(per_take), size=len(per_take))
+        for index, name in enumerate(raters):
+            value = _kappa(sum(per_take[t][index] for t in picks))
+            if value is not None:
+                kappas[name].append(value)
+    for row in report["per_rater"]:
+        assert row["takes"] == 2
+        whole = _kappa(sum(take[raters.index(row["rater"])] for take in per_take))
+        assert row["kappa"] == pytest.approx(whole)
+        low, high = np.quantile(kappas[row["rater"]], [0.025, 0.975])
+        assert row["kappa_ci"]["low"] == pytest.approx(low)
+        assert row["kappa_ci"]["high"] == pytest.approx(high)
+        assert row["percent_ci"]["low"] <= row["percent"] <= row["percent_ci"]["high"]
+    assert "plurality" in report["per_rater_measures"]["kappa"]
+
+
+def test_text_output_names_measures_with_n_and_intervals(demo_dir):
+    _rated(demo_dir, "sem", "semantic")
+    out = io.StringIO()
+    call_command("agreement", "sem", "--resamples", "20", stdout=out)
+    text = out.getvalue()
+    assert "Cohen's κ, gesture presence, mean over rater pairs [cohen_kappa_presence_mean]" in text
+    assert "n: 3 rater pairs" in text and "· 2 takes" in text
+    assert "20 resamples, seed 0" in text
+    assert "↓ Onset error" in text
