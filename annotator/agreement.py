@@ -180,12 +180,8 @@ def pool(stats: Iterable[NominalStats]) -> NominalStats:
     stats = list(stats)
     if not stats:
         raise ValueError("pool needs at least one NominalStats")
-    raters: dict[Hashable, int] = {}
-    for item in stats:
-        for rater in item.raters:
-            raters.setdefault(rater, len(raters))
+    raters, n_classes = _union(stats)
     n_raters = len(raters)
-    n_classes = max(item.n_classes for item in stats)
     pair = np.zeros((n_raters, n_raters, n_classes, n_classes), dtype=np.int64)
     consensus = np.zeros((n_raters, n_classes, n_classes), dtype=np.int64)
     coincidences = np.zeros((n_classes, n_classes))
@@ -193,16 +189,7 @@ def pool(stats: Iterable[NominalStats]) -> NominalStats:
     fleiss_totals = np.zeros(n_classes, dtype=np.int64)
     for item in stats:
         v = item.n_classes
-        k = len(item.raters)
-        index = np.array([raters[rater] for rater in item.raters], dtype=np.int64)
-        if np.array_equal(index, np.arange(k)):
-            # The usual case (every take has the first raters in the same order): plain slices,
-            # several times cheaper than fancy indexing in a bootstrap that pools thousands of times.
-            pair[:k, :k, :v, :v] += item.pair_confusion
-            consensus[:k, :v, :v] += item.consensus_confusion
-        else:
-            pair[index[:, None], index[None, :], :v, :v] += item.pair_confusion
-            consensus[index, :v, :v] += item.consensus_confusion
+        _add_aligned(pair, consensus, item, raters)
         coincidences[:v, :v] += item.coincidences
         label_counts[:v] += item.label_counts
         fleiss_totals[:v] += item.fleiss_category_totals
@@ -218,6 +205,107 @@ def pool(stats: Iterable[NominalStats]) -> NominalStats:
         fleiss_agreement_sum=float(sum(item.fleiss_agreement_sum for item in stats)),
         fleiss_category_totals=fleiss_totals,
     )
+
+
+@dataclass(frozen=True, eq=False)
+class StackedStats:
+    """Per-take NominalStats on one rater axis (all their raters, in order of first appearance)
+    and one class axis, stacked along a leading take axis, so that a weighted pool of the takes
+    (a bootstrap resample's multiplicities) is one matrix product per statistic.
+
+    Memory is takes × raters² × classes² integers: build it for the usual few raters, and use
+    :func:`pool` when there are many."""
+
+    raters: tuple[Hashable, ...]
+    n_classes: int
+    frames: IntArray
+    label_counts: IntArray
+    pair_confusion: IntArray
+    consensus_confusion: IntArray
+    coincidences: FloatArray
+    fleiss_units: IntArray
+    fleiss_agreement_sum: FloatArray
+    fleiss_category_totals: IntArray
+
+    @classmethod
+    def build(cls, stats: Sequence[NominalStats]) -> StackedStats:
+        """Return the takes' statistics stacked (take t is entry t of every array)."""
+        if not stats:
+            raise ValueError("StackedStats needs at least one NominalStats")
+        raters, v_all = _union(stats)
+        n_takes, n_raters = len(stats), len(raters)
+        pair = np.zeros((n_takes, n_raters, n_raters, v_all, v_all), dtype=np.int64)
+        consensus = np.zeros((n_takes, n_raters, v_all, v_all), dtype=np.int64)
+        coincidences = np.zeros((n_takes, v_all, v_all))
+        label_counts = np.zeros((n_takes, v_all), dtype=np.int64)
+        fleiss_totals = np.zeros((n_takes, v_all), dtype=np.int64)
+        for t, item in enumerate(stats):
+            v = item.n_classes
+            _add_aligned(pair[t], consensus[t], item, raters)
+            coincidences[t, :v, :v] = item.coincidences
+            label_counts[t, :v] = item.label_counts
+            fleiss_totals[t, :v] = item.fleiss_category_totals
+        return cls(
+            raters=tuple(raters),
+            n_classes=v_all,
+            frames=np.array([item.frames for item in stats], dtype=np.int64),
+            label_counts=label_counts,
+            pair_confusion=pair,
+            consensus_confusion=consensus,
+            coincidences=coincidences,
+            fleiss_units=np.array([item.fleiss_units for item in stats], dtype=np.int64),
+            fleiss_agreement_sum=np.array([item.fleiss_agreement_sum for item in stats]),
+            fleiss_category_totals=fleiss_totals,
+        )
+
+    def pool(self, weights: npt.ArrayLike) -> NominalStats:
+        """Return Σ_t weights[t] · (take t's statistics) with every rater kept (a rater of no
+        weighted take has zero counts, so their measures are undefined); integer weights."""
+        w = np.asarray(weights)
+        if w.shape != self.frames.shape or w.dtype.kind not in "iu" or np.any(w < 0):
+            raise ValueError(f"need {self.frames.size} non-negative integer weights")
+        w = w.astype(np.int64)
+
+        def total(array: np.ndarray) -> np.ndarray:
+            return np.tensordot(w.astype(array.dtype), array, axes=1)
+
+        return NominalStats(
+            raters=self.raters,
+            n_classes=self.n_classes,
+            frames=int(w @ self.frames),
+            label_counts=total(self.label_counts),
+            pair_confusion=total(self.pair_confusion),
+            consensus_confusion=total(self.consensus_confusion),
+            coincidences=total(self.coincidences),
+            fleiss_units=int(w @ self.fleiss_units),
+            fleiss_agreement_sum=float(w @ self.fleiss_agreement_sum),
+            fleiss_category_totals=total(self.fleiss_category_totals),
+        )
+
+
+def _union(stats: Sequence[NominalStats]) -> tuple[dict[Hashable, int], int]:
+    """Return every rater of the takes → its position (first appearance first), and the classes."""
+    raters: dict[Hashable, int] = {}
+    for item in stats:
+        for rater in item.raters:
+            raters.setdefault(rater, len(raters))
+    return raters, max(item.n_classes for item in stats)
+
+
+def _add_aligned(
+    pair: IntArray, consensus: IntArray, item: NominalStats, raters: dict[Hashable, int]
+) -> None:
+    """Add one take's rater-indexed counts into arrays on the union's rater axis."""
+    v, k = item.n_classes, len(item.raters)
+    index = np.array([raters[rater] for rater in item.raters], dtype=np.int64)
+    if np.array_equal(index, np.arange(k)):
+        # The usual case (every take has the first raters in the same order): plain slices,
+        # several times cheaper than fancy indexing in a bootstrap that pools thousands of times.
+        pair[:k, :k, :v, :v] += item.pair_confusion
+        consensus[:k, :v, :v] += item.consensus_confusion
+    else:
+        pair[index[:, None], index[None, :], :v, :v] += item.pair_confusion
+        consensus[index, :v, :v] += item.consensus_confusion
 
 
 def percent_agreement(data: npt.ArrayLike | NominalStats) -> PairwiseMeasure:

@@ -27,6 +27,9 @@ CONFIDENCE = 0.95
 # Raters whose κ against the others' consensus falls below this are flagged on the page.
 DEFAULT_FLAG_BELOW = 0.4
 SEGMENT_IOU = 0.5
+# Stack the takes' statistics for the bootstrap (one product per resample) up to this many
+# entries (takes × raters² × classes², 32 MiB of int64); more raters pool take by take.
+_STACK_LIMIT = 1 << 22
 # Bump when the report's structure changes, so that no cached report of the old shape is shown.
 _REPORT_VERSION = 2
 
@@ -213,8 +216,17 @@ def _take_stats(ratings: TakeRatings, kind: str, fps: float) -> _TakeStats:
     return _TakeStats(ratings.take.stem, ratings.raters, presence, level_stats, segments)
 
 
-def _pooled(takes: Sequence[_TakeStats], kind: str) -> _Pooled:
-    nominal = agreement.pool([t.nominal for t in takes])
+def _pooled(
+    takes: Sequence[_TakeStats],
+    kind: str,
+    *,
+    nominal: agreement.NominalStats | None = None,
+    levels: agreement.NominalStats | None = None,
+) -> _Pooled:
+    """Return the measures of the takes together (``nominal`` and ``levels``: their pooled
+    statistics when the caller already has them)."""
+    if nominal is None:
+        nominal = agreement.pool([t.nominal for t in takes])
     raters = {str(row.rater): row for row in agreement.rater_agreement(nominal)}
     frames, n_takes = int(nominal.frames), len(takes)
     percent = agreement.percent_agreement(nominal).mean
@@ -230,7 +242,8 @@ def _pooled(takes: Sequence[_TakeStats], kind: str) -> _Pooled:
         {"pairable_ratings": alpha.n, "frames": frames, "takes": n_takes},
     ]
     if kind == AnnotationProject.Kind.SEMANTIC:
-        levels = agreement.pool([t.levels for t in takes])
+        if levels is None:
+            levels = agreement.pool([t.levels for t in takes])
         level_alpha = agreement.krippendorff_alpha(levels, level="interval")
         values.append(level_alpha)
         counts_of.append({"pairable_ratings": level_alpha.n, "frames": frames, "takes": n_takes})
@@ -330,7 +343,7 @@ def project_agreement_report(
     report["reasons"] = {key: m.reason for key, m in pooled.measures.items() if m.reason}
     for key, counts in pooled.counts.items():
         report["measures"][key]["n"] = counts
-    resample = _resampler(project.kind)
+    resample = _resampler(takes, project.kind)
     intervals: dict[str, Callable[[Sequence[_TakeStats]], agreement.Measure]] = {
         key: (lambda sample, key=key: resample(sample).measures[key]) for key in pooled.measures
     }
@@ -475,15 +488,37 @@ def _bootstrap(
     )
 
 
-def _resampler(kind: str) -> Callable[[Sequence[_TakeStats]], _Pooled]:
+def _resampler(takes: Sequence[_TakeStats], kind: str) -> Callable[[Sequence[_TakeStats]], _Pooled]:
     # Every bootstrap of the report uses the same seed, so it draws the same resamples: all
     # numbers of a resample are computed once and shared between the measures and the raters.
     cache: dict[tuple[int, ...], _Pooled] = {}
+    position = {id(take): t for t, take in enumerate(takes)}
+    n_raters = len({name for take in takes for name in take.raters})
+    semantic = kind == AnnotationProject.Kind.SEMANTIC
+    n_classes = len(SEM_LEVEL_LABELS) if semantic else len(EMOTION_NAMES)
+    stacked = None
+    if len(takes) * (n_raters * n_classes) ** 2 <= _STACK_LIMIT:
+        stacked = (
+            agreement.StackedStats.build([t.nominal for t in takes]),
+            agreement.StackedStats.build([t.levels for t in takes]) if semantic else None,
+        )
 
     def resample(sample: Sequence[_TakeStats]) -> _Pooled:
         signature = tuple(id(take) for take in sample)
-        if signature not in cache:
+        if signature in cache:
+            return cache[signature]
+        if stacked is None:
             cache[signature] = _pooled(sample, kind)
+            return cache[signature]
+        # A resample is the takes with multiplicities: its statistics are a weighted sum.
+        weights = np.bincount([position[key] for key in signature], minlength=len(takes))
+        nominal_stack, level_stack = stacked
+        cache[signature] = _pooled(
+            sample,
+            kind,
+            nominal=nominal_stack.pool(weights),
+            levels=level_stack.pool(weights) if level_stack is not None else None,
+        )
         return cache[signature]
 
     return resample

@@ -10,6 +10,7 @@ import pytest
 
 from annotator.agreement import (
     Measure,
+    StackedStats,
     bootstrap_takes,
     cohen_kappa,
     coincidence_matrix,
@@ -364,6 +365,37 @@ def test_pooled_stats_equal_stats_of_the_concatenated_takes():
     for row in rater_agreement(together):
         assert by_rater[row.rater] == row
     assert (takes[0] + takes[1]).raters == ("ana", "bo", "cy")
+
+
+def test_a_weighted_stack_pools_like_the_takes_repeated():
+    rng = np.random.default_rng(11)
+    takes = [
+        nominal_stats(random_labels(rng, len(raters), 60, 3, missing=0.2), n_classes=3, raters=r)
+        for raters in (["ana", "bo"], ["bo", "cy", "ana"], ["cy", "bo"])
+        for r in [raters]
+    ]
+    stacked = StackedStats.build(takes)
+    weights = np.array([2, 0, 1])
+    got = stacked.pool(weights)
+    want = pool([takes[0], takes[0], takes[2]])
+    order = [got.raters.index(rater) for rater in want.raters]
+    np.testing.assert_array_equal(got.pair_confusion[np.ix_(order, order)], want.pair_confusion)
+    np.testing.assert_array_equal(got.consensus_confusion[order], want.consensus_confusion)
+    np.testing.assert_allclose(got.coincidences, want.coincidences, atol=1e-12)
+    for name in ("label_counts", "fleiss_category_totals"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert (got.frames, got.fleiss_units) == (want.frames, want.fleiss_units)
+    assert got.fleiss_agreement_sum == pytest.approx(want.fleiss_agreement_sum)
+    assert krippendorff_alpha(got) == krippendorff_alpha(want)
+    assert cohen_kappa(got).mean.value == pytest.approx(cohen_kappa(want).mean.value)
+    # A rater of no weighted take is kept, with nothing to agree on.
+    only_last = stacked.pool(np.array([0, 0, 1]))
+    assert only_last.raters == ("ana", "bo", "cy")
+    ana = rater_agreement(only_last)[0]
+    assert ana.rater == "ana" and not ana.kappa.defined and ana.percent.n == 0
+    assert cohen_kappa(only_last).mean.value == pytest.approx(cohen_kappa(takes[2]).mean.value)
+    with pytest.raises(ValueError, match="non-negative integer"):
+        stacked.pool([1.5, 0, 1])
 
 
 def test_pooled_fleiss_with_the_same_raters_is_fleiss_of_the_concatenation():

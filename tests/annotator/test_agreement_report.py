@@ -236,3 +236,18 @@ def test_text_output_names_measures_with_n_and_intervals(demo_dir):
     assert "n: 3 rater pairs" in text and "· 2 takes" in text
     assert "20 resamples, seed 0" in text
     assert "↓ Onset error" in text
+
+
+def test_stacked_and_take_by_take_resampling_give_the_same_intervals(demo_dir, monkeypatch):
+    from annotator import project_agreement
+
+    project = _rated(demo_dir, "sem", "semantic")
+    stacked = project_agreement.project_agreement_report(project, resamples=40, seed=2)
+    monkeypatch.setattr(project_agreement, "_STACK_LIMIT", 0)
+    by_take = project_agreement.project_agreement_report(project, resamples=40, seed=2)
+    for key, ci in stacked["ci"].items():
+        assert ci["low"] == pytest.approx(by_take["ci"][key]["low"], abs=1e-12), key
+        assert ci["high"] == pytest.approx(by_take["ci"][key]["high"], abs=1e-12), key
+    for a, b in zip(stacked["per_rater"], by_take["per_rater"], strict=True):
+        assert a["kappa_ci"]["low"] == pytest.approx(b["kappa_ci"]["low"], abs=1e-12)
+        assert a["kappa_ci"]["high"] == pytest.approx(b["kappa_ci"]["high"], abs=1e-12)
