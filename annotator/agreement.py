@@ -95,8 +95,9 @@ class ClassAgreement:
 
 @dataclass(frozen=True)
 class RaterAgreement:
-    """One rater against the per-frame majority of the other raters (frames where the others tie
-    or nobody else rated are left out): raw agreement and Cohen's κ."""
+    """One rater against the other raters' per-frame plurality label (their most common label,
+    used only where no other label has as many of their votes; frames where the others tie or
+    nobody else rated are left out): raw agreement and Cohen's κ."""
 
     rater: Hashable
     percent: Measure
@@ -108,8 +109,9 @@ class NominalStats:
     """Additive sufficient statistics of nominal labels 0..n_classes−1 for one take or a pool.
 
     ``pair_confusion[r, s, a, b]``: frames where rater r said a and rater s said b;
-    ``consensus_confusion[r, a, b]``: frames where r said a and the strict majority of the others
-    said b; ``coincidences``: Krippendorff's coincidence matrix (values = class ids);
+    ``consensus_confusion[r, a, b]``: frames where r said a and the unique plurality label of the
+    others (their most common label, with no tie; not necessarily more than half) was b;
+    ``coincidences``: Krippendorff's coincidence matrix (values = class ids);
     ``fleiss_*``: over frames every rater of the take rated, the unit count, Σ P_i and the per-class
     rating totals; ``label_counts``: ratings per class; ``frames``: grid frames.
     """
@@ -178,22 +180,16 @@ def pool(stats: Iterable[NominalStats]) -> NominalStats:
     stats = list(stats)
     if not stats:
         raise ValueError("pool needs at least one NominalStats")
-    raters: dict[Hashable, int] = {}
-    for item in stats:
-        for rater in item.raters:
-            raters.setdefault(rater, len(raters))
+    raters, n_classes = _union(stats)
     n_raters = len(raters)
-    n_classes = max(item.n_classes for item in stats)
     pair = np.zeros((n_raters, n_raters, n_classes, n_classes), dtype=np.int64)
     consensus = np.zeros((n_raters, n_classes, n_classes), dtype=np.int64)
     coincidences = np.zeros((n_classes, n_classes))
     label_counts = np.zeros(n_classes, dtype=np.int64)
     fleiss_totals = np.zeros(n_classes, dtype=np.int64)
     for item in stats:
-        index = np.array([raters[rater] for rater in item.raters], dtype=np.int64)
         v = item.n_classes
-        pair[np.ix_(index, index, np.arange(v), np.arange(v))] += item.pair_confusion
-        consensus[np.ix_(index, np.arange(v), np.arange(v))] += item.consensus_confusion
+        _add_aligned(pair, consensus, item, raters)
         coincidences[:v, :v] += item.coincidences
         label_counts[:v] += item.label_counts
         fleiss_totals[:v] += item.fleiss_category_totals
@@ -209,6 +205,107 @@ def pool(stats: Iterable[NominalStats]) -> NominalStats:
         fleiss_agreement_sum=float(sum(item.fleiss_agreement_sum for item in stats)),
         fleiss_category_totals=fleiss_totals,
     )
+
+
+@dataclass(frozen=True, eq=False)
+class StackedStats:
+    """Per-take NominalStats on one rater axis (all their raters, in order of first appearance)
+    and one class axis, stacked along a leading take axis, so that a weighted pool of the takes
+    (a bootstrap resample's multiplicities) is one matrix product per statistic.
+
+    Memory is takes × raters² × classes² integers: build it for the usual few raters, and use
+    :func:`pool` when there are many."""
+
+    raters: tuple[Hashable, ...]
+    n_classes: int
+    frames: IntArray
+    label_counts: IntArray
+    pair_confusion: IntArray
+    consensus_confusion: IntArray
+    coincidences: FloatArray
+    fleiss_units: IntArray
+    fleiss_agreement_sum: FloatArray
+    fleiss_category_totals: IntArray
+
+    @classmethod
+    def build(cls, stats: Sequence[NominalStats]) -> StackedStats:
+        """Return the takes' statistics stacked (take t is entry t of every array)."""
+        if not stats:
+            raise ValueError("StackedStats needs at least one NominalStats")
+        raters, v_all = _union(stats)
+        n_takes, n_raters = len(stats), len(raters)
+        pair = np.zeros((n_takes, n_raters, n_raters, v_all, v_all), dtype=np.int64)
+        consensus = np.zeros((n_takes, n_raters, v_all, v_all), dtype=np.int64)
+        coincidences = np.zeros((n_takes, v_all, v_all))
+        label_counts = np.zeros((n_takes, v_all), dtype=np.int64)
+        fleiss_totals = np.zeros((n_takes, v_all), dtype=np.int64)
+        for t, item in enumerate(stats):
+            v = item.n_classes
+            _add_aligned(pair[t], consensus[t], item, raters)
+            coincidences[t, :v, :v] = item.coincidences
+            label_counts[t, :v] = item.label_counts
+            fleiss_totals[t, :v] = item.fleiss_category_totals
+        return cls(
+            raters=tuple(raters),
+            n_classes=v_all,
+            frames=np.array([item.frames for item in stats], dtype=np.int64),
+            label_counts=label_counts,
+            pair_confusion=pair,
+            consensus_confusion=consensus,
+            coincidences=coincidences,
+            fleiss_units=np.array([item.fleiss_units for item in stats], dtype=np.int64),
+            fleiss_agreement_sum=np.array([item.fleiss_agreement_sum for item in stats]),
+            fleiss_category_totals=fleiss_totals,
+        )
+
+    def pool(self, weights: npt.ArrayLike) -> NominalStats:
+        """Return Σ_t weights[t] · (take t's statistics) with every rater kept (a rater of no
+        weighted take has zero counts, so their measures are undefined); integer weights."""
+        w = np.asarray(weights)
+        if w.shape != self.frames.shape or w.dtype.kind not in "iu" or np.any(w < 0):
+            raise ValueError(f"need {self.frames.size} non-negative integer weights")
+        w = w.astype(np.int64)
+
+        def total(array: np.ndarray) -> np.ndarray:
+            return np.tensordot(w.astype(array.dtype), array, axes=1)
+
+        return NominalStats(
+            raters=self.raters,
+            n_classes=self.n_classes,
+            frames=int(w @ self.frames),
+            label_counts=total(self.label_counts),
+            pair_confusion=total(self.pair_confusion),
+            consensus_confusion=total(self.consensus_confusion),
+            coincidences=total(self.coincidences),
+            fleiss_units=int(w @ self.fleiss_units),
+            fleiss_agreement_sum=float(w @ self.fleiss_agreement_sum),
+            fleiss_category_totals=total(self.fleiss_category_totals),
+        )
+
+
+def _union(stats: Sequence[NominalStats]) -> tuple[dict[Hashable, int], int]:
+    """Return every rater of the takes → its position (first appearance first), and the classes."""
+    raters: dict[Hashable, int] = {}
+    for item in stats:
+        for rater in item.raters:
+            raters.setdefault(rater, len(raters))
+    return raters, max(item.n_classes for item in stats)
+
+
+def _add_aligned(
+    pair: IntArray, consensus: IntArray, item: NominalStats, raters: dict[Hashable, int]
+) -> None:
+    """Add one take's rater-indexed counts into arrays on the union's rater axis."""
+    v, k = item.n_classes, len(item.raters)
+    index = np.array([raters[rater] for rater in item.raters], dtype=np.int64)
+    if np.array_equal(index, np.arange(k)):
+        # The usual case (every take has the first raters in the same order): plain slices,
+        # several times cheaper than fancy indexing in a bootstrap that pools thousands of times.
+        pair[:k, :k, :v, :v] += item.pair_confusion
+        consensus[:k, :v, :v] += item.consensus_confusion
+    else:
+        pair[index[:, None], index[None, :], :v, :v] += item.pair_confusion
+        consensus[index, :v, :v] += item.consensus_confusion
 
 
 def percent_agreement(data: npt.ArrayLike | NominalStats) -> PairwiseMeasure:
@@ -407,7 +504,8 @@ def confusion_matrix(data: npt.ArrayLike | NominalStats) -> IntArray:
 
 
 def rater_agreement(data: npt.ArrayLike | NominalStats) -> list[RaterAgreement]:
-    """Return each rater's raw agreement and κ against the per-frame majority of the others."""
+    """Return each rater's raw agreement and κ against the others' per-frame unique plurality
+    label (``n`` = the frames where the others have one)."""
     stats = _as_stats(data)
     results = []
     for index, rater in enumerate(stats.raters):
@@ -416,7 +514,7 @@ def rater_agreement(data: npt.ArrayLike | NominalStats) -> list[RaterAgreement]:
         if frames:
             percent = Measure(float(np.trace(confusion)) / frames, "", frames)
         else:
-            percent = _undefined("no frame with a clear majority of other raters")
+            percent = _undefined("no frame where the other raters have a unique most common label")
         results.append(RaterAgreement(rater, percent, _kappa(confusion)))
     return results
 
@@ -713,8 +811,8 @@ def _stats_from_codes(
         top = others.max(axis=0, initial=0)
         unique_top = (others == top).sum(axis=0) == 1
         clear = mask[r] & (top > 0) & unique_top
-        majority = np.argmax(others[:, clear], axis=0)
-        counts = np.bincount(codes[r, clear] * v + majority, minlength=v * v)
+        plurality = np.argmax(others[:, clear], axis=0)
+        counts = np.bincount(codes[r, clear] * v + plurality, minlength=v * v)
         consensus[r] = counts.reshape(v, v)
     complete = mask.all(axis=0) if n_raters >= 2 else np.zeros(n_frames, dtype=bool)
     unit_counts = class_counts[:, complete].astype(np.int64)
