@@ -72,7 +72,15 @@ MODELS: dict[str, str] = {
         "method are not; the paired bootstrap beside it uses the clip level's two-way model, "
         "so where the two disagree the bootstrap is the one that respects the design."
     ),
-    "pairwise": "Method tests: participant means are the units (one per participant and method).",
+    "pairwise": (
+        "Method tests: participant means are the units (one per participant and method), and the "
+        "study's clips are fixed: a significant pair says that raters like these participants "
+        "rate these clips of A and B differently, not that other clips of the methods would "
+        "differ. With few clips per method, clip-to-clip differences alone make pairs "
+        "significant, more often the more participants there are (the study planner shows the "
+        "rate: 27 % at 40 participants with 20 clips per method and a between-clip SD of 0.5); "
+        "only more clips per method make the result speak for the methods."
+    ),
 }
 
 Seed = int | np.random.SeedSequence | None
