@@ -1,4 +1,9 @@
-"""Login views that stop password guessing: failed attempts per username and per address."""
+"""Login views that stop password guessing: failed attempts per (username, address) and per address.
+
+Counting per username alone would let anyone lock a known account by failing on purpose; OWASP's
+credential-stuffing guidance counts per (account, source) pair instead, with a separate, higher
+limit per source address that stops one address from trying many accounts.
+"""
 
 from __future__ import annotations
 
@@ -16,8 +21,10 @@ DEFAULT_LIMITS = {"username": 10, "address": 50}
 
 
 def _keys(request: HttpRequest) -> dict[str, str]:
+    """Return the counters a failed attempt counts towards: (username, address), and address."""
     username = request.POST.get("username", "")[:150].strip().lower()
-    return {"username": username, "address": client_address(request)}
+    address = client_address(request)
+    return {"username": f"{address} {username}", "address": address}
 
 
 def _limits() -> dict[str, int]:
@@ -25,7 +32,8 @@ def _limits() -> dict[str, int]:
 
 
 def login_throttled(view):
-    """Return the login view refusing POSTs (429) once a username or address failed too often.
+    """Return the login view refusing POSTs (429) once a username from this address, or the
+    address over any usernames, failed too often.
 
     A failed attempt is a POST the view answers without redirecting (the form shown again);
     a successful login does not count, so a user who typed the password wrong twice is not

@@ -205,7 +205,8 @@ GESTURELAB_STUDY_THROTTLE = {
     if value
 }
 
-# Failed log-ins allowed per 15 minutes, per username and per client address (config/login.py).
+# Failed log-ins allowed per 15 minutes: per username from one client address, and per client
+# address over all usernames (config/login.py).
 GESTURELAB_LOGIN_THROTTLE = {
     kind: int(value)
     for kind, value in (

@@ -86,17 +86,38 @@ def _fail(client, username: str, address: str = "10.0.0.1"):
 
 
 @pytest.mark.django_db
-def test_a_username_is_locked_after_too_many_failed_logins(client, settings):
+def test_a_username_is_locked_from_an_address_after_too_many_failed_logins(client, settings):
     settings.GESTURELAB_LOGIN_THROTTLE = {"username": 3, "address": 100}
     get_user_model().objects.create_user("ann", password="right-password")
     assert [_fail(client, "ann").status_code for _ in range(3)] == [200, 200, 200]
-    refused = client.post(reverse("login"), {"username": "ANN", "password": "right-password"})
+    refused = client.post(
+        reverse("login"),
+        {"username": "ANN", "password": "right-password"},
+        REMOTE_ADDR="10.0.0.1",
+    )
     assert refused.status_code == 429
     assert int(refused["Retry-After"]) > 0
     assert "_auth_user_id" not in client.session
     # Another user from the same address is not affected.
     get_user_model().objects.create_user("bob", password="bobs-password")
-    ok = client.post(reverse("login"), {"username": "bob", "password": "bobs-password"})
+    ok = client.post(
+        reverse("login"), {"username": "bob", "password": "bobs-password"}, REMOTE_ADDR="10.0.0.1"
+    )
+    assert ok.status_code == 302
+
+
+@pytest.mark.django_db
+def test_failures_from_elsewhere_do_not_lock_the_owner_out(client, settings):
+    settings.GESTURELAB_LOGIN_THROTTLE = {"username": 3, "address": 100}
+    get_user_model().objects.create_user("ann", password="right-password")
+    # Someone who knows the username fails on purpose, from several addresses.
+    for address in ("10.0.0.7", "10.0.0.8"):
+        assert [_fail(client, "ann", address).status_code for _ in range(4)] == [200] * 3 + [429]
+    ok = client.post(
+        reverse("login"),
+        {"username": "ann", "password": "right-password"},
+        REMOTE_ADDR="192.0.2.10",
+    )
     assert ok.status_code == 302
 
 
