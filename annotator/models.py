@@ -8,6 +8,7 @@ import uuid
 from django.conf import settings
 from django.core.validators import MaxValueValidator, MinValueValidator
 from django.db import models
+from django.db.models import Q
 
 from config.worker_recovery import WorkerExecution
 
@@ -290,8 +291,18 @@ class RaterProfile(models.Model):
         settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="rater_profile"
     )
     source = models.CharField(max_length=20, choices=Source.choices, default=Source.LINK)
+    # Exactly as the crowd platform sent it: it, not the username, identifies the worker.
     external_id = models.CharField(max_length=200, blank=True)
     created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        constraints = [
+            models.UniqueConstraint(
+                fields=["source", "external_id"],
+                condition=~Q(external_id=""),
+                name="one_rater_per_external_id",
+            )
+        ]
 
     def __str__(self) -> str:
         return f"{self.user} ({self.source})"

@@ -3,48 +3,82 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import re
 import secrets
 
 from django.contrib.auth import get_user_model
 from django.core.exceptions import ValidationError
-from django.db import transaction
+from django.db import IntegrityError, transaction
 
 from annotator.models import AnnotationProject, RaterProfile
 
 _SAFE = re.compile(r"[^A-Za-z0-9_.@+-]")
 _USERNAME_MAX = 150
+_EXTERNAL_ID_MAX = RaterProfile._meta.get_field("external_id").max_length
 
 
 def _username_for(source: str, external_id: str) -> str:
+    """Return a free username for a joining rater: readable, and never another worker's.
+
+    The external id itself is stored exactly (RaterProfile.external_id, unique per source) and is
+    what identifies the worker; the username only has to be unique. A plain ``source-id`` is used
+    when the id is made of safe characters, fits and is free; otherwise the cleaned, shortened id
+    gets a digest of the exact id, so ``x!`` and ``x?`` (or two long ids sharing a prefix) never
+    become the same account name.
+    """
+    user_model = get_user_model()
     if not external_id:
         return f"rater-{secrets.token_hex(4)}"
-    cleaned = _SAFE.sub("", external_id)[: _USERNAME_MAX - len(source) - 1]
-    if not cleaned:
-        raise ValidationError("the participant id holds no usable characters")
-    return f"{source}-{cleaned}"
+    cleaned = _SAFE.sub("", external_id)
+    plain = f"{source}-{cleaned}"
+    if cleaned == external_id and len(plain) <= _USERNAME_MAX:
+        if not user_model.objects.filter(username=plain).exists():
+            return plain
+    digest = hashlib.sha256(f"{source}\0{external_id}".encode()).hexdigest()[:10]
+    head = f"{source}-{cleaned}"[: _USERNAME_MAX - len(digest) - 1]
+    candidate = f"{head}-{digest}"
+    while user_model.objects.filter(username=candidate).exists():
+        candidate = f"{head[: _USERNAME_MAX - len(digest) - 10]}-{digest}-{secrets.token_hex(4)}"
+    return candidate
+
+
+def _profile_for(source: str, external_id: str) -> RaterProfile | None:
+    return (
+        RaterProfile.objects.select_related("user")
+        .filter(source=source, external_id=external_id)
+        .first()
+    )
 
 
 def rater_join(*, project: AnnotationProject, source: str, external_id: str = ""):
     """Return the rater account for a join-link visit (created on the first visit)."""
-    user_model = get_user_model()
-    with transaction.atomic():
-        profile = None
-        if external_id:
-            profile = (
-                RaterProfile.objects.select_related("user")
-                .filter(source=source, external_id=external_id)
-                .first()
-            )
-        if profile is None:
-            username = _username_for(source, external_id)
-            user = user_model.objects.create_user(username=username)
-            user.set_unusable_password()
-            user.save(update_fields=["password"])
-            profile = RaterProfile.objects.create(user=user, source=source, external_id=external_id)
-        project.annotators.add(profile.user)
-        return profile.user
+    if len(external_id) > _EXTERNAL_ID_MAX:
+        raise ValidationError(
+            f"the participant id is {len(external_id)} characters long; "
+            f"at most {_EXTERNAL_ID_MAX} are accepted"
+        )
+    if any(not ch.isprintable() for ch in external_id):
+        raise ValidationError("the participant id holds control characters")
+    try:
+        return _join_once(project=project, source=source, external_id=external_id)
+    except IntegrityError:
+        # Another first visit (a second tab, a double click) created the worker's account, or
+        # took the username, between the look-up and the insert: the second look finds it.
+        return _join_once(project=project, source=source, external_id=external_id)
+
+
+@transaction.atomic
+def _join_once(*, project: AnnotationProject, source: str, external_id: str):
+    profile = _profile_for(source, external_id) if external_id else None
+    if profile is None:
+        user = get_user_model().objects.create_user(username=_username_for(source, external_id))
+        user.set_unusable_password()
+        user.save(update_fields=["password"])
+        profile = RaterProfile.objects.create(user=user, source=source, external_id=external_id)
+    project.annotators.add(profile.user)
+    return profile.user
 
 
 def raters_invite(*, project: AnnotationProject, csv_text: str) -> list[tuple[str, str]]:

@@ -80,3 +80,71 @@ def test_a_bad_invite_line_creates_nobody(demo_dir, client):
     )
     assert response.status_code == 200 and b"not a valid username" in response.content
     assert not get_user_model().objects.filter(username="good").exists()
+
+
+def _join(project, query: str, client: Client | None = None):
+    client = client or Client()
+    return client.get(reverse("annotator:join", args=[project.join_token]) + query, follow=True)
+
+
+def test_ids_that_clean_to_the_same_name_stay_different_workers(demo_dir):
+    project = make_project(demo_dir)
+    first, second = _join(project, "?PROLIFIC_PID=x!"), _join(project, "?PROLIFIC_PID=x%3F")
+    assert first.status_code == second.status_code == 200
+    profiles = RaterProfile.objects.filter(source="prolific").order_by("pk")
+    assert [p.external_id for p in profiles] == ["x!", "x?"]
+    assert len({p.user.username for p in profiles}) == 2
+    # Each id comes back to its own account.
+    again = Client()
+    _join(project, "?PROLIFIC_PID=x%3F", again)
+    assert int(again.session["_auth_user_id"]) == profiles[1].user_id
+
+
+def test_long_ids_sharing_a_prefix_do_not_collide_after_truncation(demo_dir):
+    project = make_project(demo_dir)
+    base = "a" * 170
+    for suffix in ("1", "2"):
+        assert _join(project, f"?PROLIFIC_PID={base}{suffix}").status_code == 200
+    users = [p.user for p in RaterProfile.objects.filter(source="prolific")]
+    assert len({u.username for u in users}) == 2
+    assert all(len(u.username) <= 150 for u in users)
+    assert sorted(p.external_id for p in RaterProfile.objects.all()) == [base + "1", base + "2"]
+
+
+def test_a_join_never_takes_over_an_existing_account_of_that_name(demo_dir):
+    project = make_project(demo_dir)
+    invited = make_rater("prolific-abc")
+    client = Client()
+    assert _join(project, "?PROLIFIC_PID=abc", client).status_code == 200
+    joined = RaterProfile.objects.get(source="prolific", external_id="abc").user
+    assert joined.pk != invited.pk
+    assert int(client.session["_auth_user_id"]) == joined.pk
+
+
+def test_an_overlong_or_control_character_id_gets_a_page_not_a_500(demo_dir):
+    project = make_project(demo_dir)
+    too_long = _join(project, "?PROLIFIC_PID=" + "z" * 201)
+    assert too_long.status_code == 400
+    assert b"at most 200" in too_long.content
+    control = _join(project, "?PROLIFIC_PID=a%0Ab")
+    assert control.status_code == 400
+    assert not RaterProfile.objects.exists()
+
+
+def test_a_first_visit_that_loses_the_race_joins_the_winners_account(demo_dir, monkeypatch):
+    from annotator import onboarding
+
+    project = make_project(demo_dir)
+    winner = onboarding.rater_join(project=project, source="prolific", external_id="p9")
+    real = onboarding._profile_for
+    calls = []
+
+    def stale_first_look(source, external_id):
+        calls.append(external_id)
+        return None if len(calls) == 1 else real(source, external_id)
+
+    monkeypatch.setattr(onboarding, "_profile_for", stale_first_look)
+    again = onboarding.rater_join(project=project, source="prolific", external_id="p9")
+    assert again.pk == winner.pk
+    assert len(calls) == 2
+    assert RaterProfile.objects.filter(external_id="p9").count() == 1
