@@ -33,9 +33,12 @@ def _username_for(source: str, external_id: str) -> str:
         return f"rater-{secrets.token_hex(4)}"
     cleaned = _SAFE.sub("", external_id)
     plain = f"{source}-{cleaned}"
-    if cleaned == external_id and len(plain) <= _USERNAME_MAX:
-        if not user_model.objects.filter(username=plain).exists():
-            return plain
+    if (
+        cleaned == external_id
+        and len(plain) <= _USERNAME_MAX
+        and not user_model.objects.filter(username=plain).exists()
+    ):
+        return plain
     digest = hashlib.sha256(f"{source}\0{external_id}".encode()).hexdigest()[:10]
     head = f"{source}-{cleaned}"[: _USERNAME_MAX - len(digest) - 1]
     candidate = f"{head}-{digest}"
