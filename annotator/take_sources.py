@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from core_model.formats import (
+    BEAT_LABEL_FPS,
     FormatError,
     read_bvh,
     read_emo,
@@ -191,8 +192,12 @@ def take_prepare(
         warnings.append(
             f"modality durations differ by more than 1 s ({listed}); using {duration:.2f} s"
         )
-    if duration <= 0:
-        raise TakeError(f"{source.stem}: the take has no duration ({durations})")
+    if duration < 1 / BEAT_LABEL_FPS:
+        listed = ", ".join(f"{name} {seconds:.3g} s" for name, seconds in durations.items())
+        raise TakeError(
+            f"{source.stem}: the take lasts {duration:.3g} s ({listed}), shorter than one "
+            f"label frame (1/{BEAT_LABEL_FPS:g} s)"
+        )
 
     kept_words = [w for w in words if w.start < duration]
     if len(kept_words) < len(words):

@@ -7,6 +7,7 @@ from .bvh import CHANNEL_NAMES, BvhMotion, canonical_channel, read_bvh, write_bv
 from .errors import FormatError
 from .facial import FacialFrames, read_facial, write_facial
 from .labels import (
+    BEAT_LABEL_FPS,
     EMOTION_NAMES,
     SEM_FLAG_LABELS,
     SEM_LEVEL_LABELS,
@@ -20,6 +21,7 @@ from .labels import (
 from .textgrid import Word, normalize_word, read_textgrid
 
 __all__ = [
+    "BEAT_LABEL_FPS",
     "CHANNEL_NAMES",
     "EMOTION_NAMES",
     "SEM_FLAG_LABELS",

@@ -11,6 +11,9 @@ Reading rules (documented behaviour, see tests/core_model/test_bvh.py):
 - Every non-blank MOTION line is one frame with exactly one value per channel. Blank lines are
   ignored. Fewer frames than "Frames:" declares is an error (a truncated file), and so are more.
 - Joint names must be unique, and every ROOT/JOINT needs an OFFSET.
+- "Frame Time:" must be between ``MIN_FRAME_TIME_S`` and ``MAX_FRAME_TIME_S`` (1 to 10,000
+  frames per second): motion capture runs at 30–360 fps, and a frame time such as 1e-300 or 0
+  is a broken file, not a rate (it would make a minute of frames last no time at all).
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ _NEWLINE = re.compile(rb"\n")
 _COUNT = re.compile(r"[0-9]+")
 # Longer counts are nonsense, and int() refuses strings of over 4300 digits anyway.
 _MAX_COUNT_DIGITS = 18
+MIN_FRAME_TIME_S = 1e-4
+MAX_FRAME_TIME_S = 1.0
 
 
 def canonical_channel(name: str) -> str:
@@ -342,8 +347,13 @@ def _motion_header(view: memoryview, pos: int, size: int, path: str, line: int):
     if not _NUMBER.fullmatch(found.group(1)):
         raise FormatError(path, f"bad frame time {found.group(1)!r}", line=line)
     frame_time = float(found.group(1))
-    if not frame_time > 0 or not np.isfinite(frame_time):
-        raise FormatError(path, f"frame time must be > 0 seconds, got {found.group(1)}", line=line)
+    if not MIN_FRAME_TIME_S <= frame_time <= MAX_FRAME_TIME_S:
+        raise FormatError(
+            path,
+            f"frame time {found.group(1)} s is outside the accepted {MIN_FRAME_TIME_S:g}–"
+            f"{MAX_FRAME_TIME_S:g} s (1 to {1 / MIN_FRAME_TIME_S:,.0f} frames per second)",
+            line=line,
+        )
     return n_frames, frame_time, pos, line + 1
 
 

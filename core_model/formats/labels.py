@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 from .errors import FormatError, decode_utf8
 
+# BEAT's loader reads sem/emo labels on a 15 fps frame grid (frame i at t = i / 15).
+BEAT_LABEL_FPS = 15.0
 SEM_LEVEL_LABELS: tuple[str, ...] = (
     "00_nogesture",
     "01_beat_align",

@@ -253,3 +253,18 @@ def test_the_same_take_without_its_label_files_is_the_same_take(demo_dir, tmp_pa
         shutil.copy(path, bare / path.name)
     outcomes = takes_import_dir(root=bare, project=None)
     assert [(o.stem, o.status) for o in outcomes] == [(stem, "unchanged")]
+
+
+def test_a_take_shorter_than_one_label_frame_is_refused_by_name(demo_dir):
+    stem = _stems(demo_dir)[0]
+    bvh = demo_dir / f"{stem}.bvh"
+    lines = bvh.read_text().splitlines()
+    at = next(i for i, line in enumerate(lines) if line.lower().startswith("frames:"))
+    # Two frames 1 ms apart: a valid rate, but the take lasts less than one 15 fps label frame.
+    lines[at : at + 2] = ["Frames: 2", "Frame Time: 0.001"]
+    bvh.write_text("\n".join(lines[: at + 4]) + "\n")
+    outcomes = takes_import_dir(root=demo_dir, project=None)
+    failed = {o.stem: o.message for o in outcomes if o.failed}
+    assert "shorter than one label frame (1/15 s)" in failed[stem]
+    assert "motion 0.002 s" in failed[stem]
+    assert not Take.objects.filter(stem=stem).exists()

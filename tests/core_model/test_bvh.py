@@ -449,13 +449,25 @@ MALFORMED = [
         "zero Frame Time",
         edit("Frame Time: 0.008333", "Frame Time: 0"),
         18,
-        "frame time must be > 0",
+        "frame time 0 s is outside the accepted 0.0001–1 s (1 to 10,000 frames per second)",
     ),
     (
         "negative Frame Time",
         edit("Frame Time: 0.008333", "Frame Time: -0.1"),
         18,
-        "frame time must be > 0",
+        "frame time -0.1 s is outside the accepted",
+    ),
+    (
+        "vanishing Frame Time",
+        edit("Frame Time: 0.008333", "Frame Time: 1e-300"),
+        18,
+        "frame time 1e-300 s is outside the accepted",
+    ),
+    (
+        "Frame Time of seconds",
+        edit("Frame Time: 0.008333", "Frame Time: 2.5"),
+        18,
+        "frame time 2.5 s is outside the accepted",
     ),
     (
         "bad Frame Time",
