@@ -18,6 +18,7 @@ from ninja import Field, NinjaAPI, Schema
 from ninja.errors import AuthenticationError, HttpError
 from ninja.errors import ValidationError as NinjaValidationError
 from ninja.security import django_auth
+from pydantic import ConfigDict
 
 from annotator import selectors
 from annotator.assignment import SubmitProblems, assignment_next, assignment_submit
@@ -71,7 +72,14 @@ class SegmentOut(Schema):
     updated_at: datetime
 
 
-class SegmentWrite(Schema):
+class StrictInput(Schema):
+    """A request body whose numbers are JSON numbers and flags JSON booleans ("3" or true for a
+    number is refused, as is 5.0 for an integer), so a client's bug is an error, not a guess."""
+
+    model_config = ConfigDict(strict=True)
+
+
+class SegmentWrite(StrictInput):
     base_version: int = Field(ge=0, description="0 for a new segment, else the version edited")
     start: float = Field(ge=0)
     end: float = Field(gt=0)
@@ -163,7 +171,7 @@ class AssignmentSummary(Schema):
     url: str
 
 
-class HeartbeatIn(Schema):
+class HeartbeatIn(StrictInput):
     active_seconds: float = Field(default=0.0, ge=0, le=3600)
 
 

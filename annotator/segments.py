@@ -77,6 +77,15 @@ def _validated(data: SegmentData, *, assignment: Assignment) -> SegmentData:
         raise SegmentProblem(
             f"the segment ends after the take ({end:.3f} s > {duration:.3f} s)", field="end"
         )
+    # An end a rounding step past the take is clipped to it; the length counts after that.
+    end = min(end, round(duration, TIME_DECIMALS))
+    shortest = 1 / assignment.take.fps
+    if end - start < shortest - 10**-TIME_DECIMALS / 2:
+        raise SegmentProblem(
+            f"a segment must last at least one frame ({shortest * 1000:.1f} ms at "
+            f"{assignment.take.fps:g} fps); {start:.3f}–{end:.3f} s is shorter",
+            field="end",
+        )
     if project.kind == AnnotationProject.Kind.SEMANTIC:
         if data.emotion is not None:
             raise SegmentProblem("semantic segments carry no emotion", field="emotion")
@@ -91,7 +100,7 @@ def _validated(data: SegmentData, *, assignment: Assignment) -> SegmentData:
             raise SegmentProblem("the emotion class must be 0–7", field="emotion")
     return SegmentData(
         start=start,
-        end=min(end, round(duration, TIME_DECIMALS)),
+        end=end,
         related=data.related,
         level=data.level,
         flag=data.flag,

@@ -131,6 +131,57 @@ def test_invalid_segments_answer_422_in_the_envelope(working_rater, body, field)
     assert not Segment.objects.exists()
 
 
+def test_a_segment_that_collapses_when_clipped_to_the_take_is_refused(working_rater):
+    _, _, assignment, client = working_rater
+    duration = round(assignment.take.duration, 3)
+    # The end is within the rounding step past the take, so it is clipped to the take's end,
+    # which leaves nothing of the segment.
+    response = _put(client, assignment, uuid.uuid4(), **_segment(duration, duration + 0.001))
+    assert response.status_code == 422, response.json()
+    assert response.json()["error"]["details"]["field"] == "end"
+    assert "at least one frame" in response.json()["error"]["message"]
+    shorter = _put(client, assignment, uuid.uuid4(), **_segment(1.0, 1.004))
+    assert shorter.status_code == 422
+    assert not Segment.objects.exists()
+    one_frame = _put(client, assignment, uuid.uuid4(), **_segment(1.0, 1.0 + 1 / 120))
+    assert one_frame.status_code == 200, one_frame.json()
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("start", "3"),
+        ("end", "5.0"),
+        ("start", True),
+        ("level", "3"),
+        ("level", 3.0),
+        ("level", True),
+        ("base_version", "0"),
+        ("related", "true"),
+        ("related", 1),
+        ("keywords", ["0"]),
+    ],
+)
+def test_numbers_and_flags_must_have_their_json_types(working_rater, field, value):
+    _, _, assignment, client = working_rater
+    response = _put(client, assignment, uuid.uuid4(), **{**_segment(), field: value})
+    assert response.status_code == 422
+    assert response.json()["error"]["code"] == "validation"
+    assert not Segment.objects.exists()
+    # An integer where a number of seconds is wanted is a number all the same.
+    assert _put(client, assignment, uuid.uuid4(), **_segment(1, 2)).status_code == 200
+
+
+def test_heartbeat_time_must_be_a_number(working_rater):
+    _, _, assignment, client = working_rater
+    response = client.post(
+        f"/api/assignments/{assignment.pk}/heartbeat",
+        data=json.dumps({"active_seconds": "5"}),
+        content_type="application/json",
+    )
+    assert response.status_code == 422
+
+
 def test_schema_violations_use_the_same_envelope(working_rater):
     _, _, assignment, client = working_rater
     response = _put(client, assignment, uuid.uuid4(), base_version=0, start=1, end=2, level=11)

@@ -396,3 +396,59 @@ def test_hostile_requests_never_fail_the_server_nor_write_when_refused(world, me
     else:
         event(f"HTTP {response.status_code}")
     assert not connection.needs_rollback
+
+
+def _typed_fields(method: str, path: str) -> dict[str, str]:
+    """The body's number, integer and boolean fields, by JSON type (nullable ones included)."""
+    body = _operation(method, path).get("requestBody")
+    if not body:
+        return {}
+    schema = _resolve(body["content"]["application/json"]["schema"])
+    typed = {}
+    for name, prop in schema.get("properties", {}).items():
+        types = {p.get("type") for p in prop.get("anyOf", [prop])} - {"null", None}
+        if len(types) == 1 and (kind := types.pop()) in ("number", "integer", "boolean"):
+            typed[name] = kind
+    return typed
+
+
+TYPED_OPERATIONS = [(m, p) for m, p in OPERATIONS if _typed_fields(m, p)]
+
+
+def _mistyped(kind: str, valid):
+    """Values a lenient parser would coerce into a valid `kind`: a client bug, not a value."""
+    if kind == "boolean":
+        return st.sampled_from(["true", "false", 1, 0, "1"])
+    as_text = st.just(str(valid)) | st.sampled_from(["3", "5.0", "0"])
+    wrong = as_text | st.booleans()
+    return wrong | st.just(float(valid)) if kind == "integer" and valid is not None else wrong
+
+
+@pytest.mark.parametrize(
+    ("method", "path"), TYPED_OPERATIONS, ids=[f"{m} {p}" for m, p in TYPED_OPERATIONS]
+)
+@FUZZ
+@given(data=st.data())
+def test_a_number_or_flag_of_the_wrong_json_type_is_always_refused(world, method, path, data):
+    assert ("PUT", "/api/assignments/{assignment_id}/segments/{segment_id}") in TYPED_OPERATIONS
+    url = path.replace("{assignment_id}", str(world["assignment"].pk)).replace(
+        "{segment_id}", str(uuid.uuid4())
+    )
+    typed = _typed_fields(method, path)
+    body = data.draw(
+        segment_like(sorted(_body_fields(method, path)), world, 0).filter(
+            lambda b: all(name in b for name in typed)
+        ),
+        label="body",
+    )
+    name = data.draw(st.sampled_from(sorted(typed)), label="field")
+    body[name] = data.draw(_mistyped(typed[name], body[name]), label="mistyped")
+
+    before = snapshot()
+    response = world["client"].generic(
+        method, url, data=_dumps(body), content_type="application/json"
+    )
+
+    assert response.status_code == 422, (name, body[name], response.content[:300])
+    assert response.json()["error"]["code"] == "validation"
+    assert snapshot() == before
