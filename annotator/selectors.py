@@ -32,11 +32,35 @@ def project_takes(project: AnnotationProject) -> QuerySet[Take]:
     return project.takes.annotate(word_count=Count("words")).order_by("stem")
 
 
+# What the annotation tool plays (the API's media URLs): all a rater's browser ever needs. The
+# rest (the raw BVH, TextGrid and facial JSON, and above all the stored BEAT sem/emo labels, which
+# on a gold take are the answer key raters are qualified against) is for staff only.
+RATER_MEDIA_KINDS = frozenset(
+    {
+        TakeFile.Kind.WAV,
+        TakeFile.Kind.VIDEO,
+        TakeFile.Kind.PLAYBACK_MOTION,
+        TakeFile.Kind.PLAYBACK_SKELETON,
+        TakeFile.Kind.PEAKS,
+    }
+)
+
+
 def take_file_for_user(*, user, take_id: int, kind: str) -> TakeFile | None:
-    """Return one of a take's files if the user may read it, else None."""
+    """Return one of a take's files if the user may read it, else None.
+
+    Staff read every file; a rater reads only the played media of takes they hold an assignment
+    of (in progress or submitted) in a project they annotate.
+    """
     files = TakeFile.objects.select_related("take").filter(take_id=take_id, kind=kind)
     if not user.is_staff:
-        files = files.filter(take__projects__annotators=user)
+        if kind not in RATER_MEDIA_KINDS:
+            return None
+        files = files.filter(
+            take__assignments__rater=user,
+            take__assignments__project__annotators=user,
+            take__assignments__status__in=[Assignment.Status.ACTIVE, Assignment.Status.SUBMITTED],
+        )
     return files.first()
 
 

@@ -7,6 +7,7 @@ limit per source address that stops one address from trying many accounts.
 
 from __future__ import annotations
 
+import hashlib
 from functools import wraps
 
 from django.conf import settings
@@ -24,7 +25,9 @@ def _keys(request: HttpRequest) -> dict[str, str]:
     """Return the counters a failed attempt counts towards: (username, address), and address."""
     username = request.POST.get("username", "")[:150].strip().lower()
     address = client_address(request)
-    return {"username": f"{address} {username}", "address": address}
+    # A digest: usernames may hold any character, and cache keys (memcached's) may not.
+    pair = hashlib.sha256(f"{address}\0{username}".encode()).hexdigest()
+    return {"username": pair, "address": address}
 
 
 def _limits() -> dict[str, int]:

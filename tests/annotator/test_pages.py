@@ -6,8 +6,15 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.urls import reverse
 
-from annotator.models import Take
+from annotator.assignment import (
+    assignment_gold_start,
+    assignment_next,
+    assignment_submit,
+    project_take_gold_set,
+)
+from annotator.models import Assignment, Take
 from annotator.services import project_annotators_add, project_get_or_create, takes_import_dir
+from tests.annotator.factories import put_segment
 
 pytestmark = pytest.mark.django_db
 
@@ -57,17 +64,45 @@ def test_annotators_cannot_open_projects_they_are_not_on(client, projects):
     assert client.get(reverse("annotator:project_detail", args=["sem"])).status_code == 404
 
 
-def test_take_files_are_served_only_to_members_and_staff(client, projects):
-    take = Take.objects.first()
-    url = reverse("annotator:take_file", args=[take.pk, "wav"])
+def test_take_media_are_served_only_to_the_takes_raters_and_staff(client, projects):
+    url_for = lambda take, kind: reverse("annotator:take_file", args=[take.pk, kind])  # noqa: E731
     rater = _user("rater")
     client.force_login(rater)
-    assert client.get(url).status_code == 404
     project_annotators_add(project=projects[0], users=[rater])
-    response = client.get(url)
+    # A project member with no assignment of the take gets nothing of it.
+    assignment = assignment_next(project=projects[0], rater=rater).assignment
+    other = Take.objects.exclude(pk=assignment.take_id).first()
+    assert client.get(url_for(other, "wav")).status_code == 404
+    response = client.get(url_for(assignment.take, "wav"))
     assert response.status_code == 200
     assert b"".join(response.streaming_content)[:4] == b"RIFF"
-    assert client.get(reverse("annotator:take_file", args=[take.pk, "nope"])).status_code == 404
+    assert client.get(url_for(assignment.take, "nope")).status_code == 404
+    # A released assignment no longer plays.
+    Assignment.objects.filter(pk=assignment.pk).update(status=Assignment.Status.RELEASED)
+    assert client.get(url_for(assignment.take, "wav")).status_code == 404
+
+
+def test_a_gold_takes_stored_labels_are_not_served_to_the_rater_qualifying_on_it(client, projects):
+    semantic = projects[0]
+    gold = Take.objects.filter(files__kind="sem").first()
+    staff = _user("boss", staff=True)
+    reference = assignment_gold_start(project=semantic, take=gold, user=staff)
+    put_segment(reference, staff, start=1.0, end=2.0, level=1)
+    assignment_submit(assignment=reference, user=staff)
+    project_take_gold_set(assignment=reference)
+    rater = _user("newcomer")
+    project_annotators_add(project=semantic, users=[rater])
+    assignment = assignment_next(project=semantic, rater=rater).assignment
+    assert assignment.take_id == gold.pk
+    assert assignment.purpose == Assignment.Purpose.QUALIFICATION
+    client.force_login(rater)
+    for kind in ("sem", "emo", "bvh", "textgrid", "facial"):
+        assert client.get(reverse("annotator:take_file", args=[gold.pk, kind])).status_code == 404
+    for kind in ("wav", "playback_motion", "playback_skeleton", "peaks"):
+        url = reverse("annotator:take_file", args=[gold.pk, kind])
+        assert client.get(url).status_code == 200, kind
+    client.force_login(staff)
+    assert client.get(reverse("annotator:take_file", args=[gold.pk, "sem"])).status_code == 200
 
 
 @pytest.mark.parametrize(
