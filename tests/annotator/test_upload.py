@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import io
 import json
+import shutil
 import stat
 import struct
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -13,11 +15,17 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.core.files.uploadedfile import SimpleUploadedFile
 from django.urls import reverse
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from annotator.models import AnnotationProject, ImportJob, Take
 from annotator.uploads import UploadError, upload_extract_zip, upload_relative_path
 
 pytestmark = pytest.mark.django_db
+FUZZ_UPLOADS = settings(
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    max_examples=40,
+)
 
 
 @pytest.fixture
@@ -293,3 +301,82 @@ def test_a_malformed_paths_list_is_a_clear_error(staff_client, settings, paths):
     assert response.status_code == 200
     assert b"list of relative paths" in response.content
     _assert_nothing_written(settings)
+
+
+@pytest.mark.parametrize(
+    "names, message",
+    [
+        ({"upload/" + "n" * 300 + ".bvh": b"x"}, b"is longer than 255 bytes"),
+        ({"upload/" + "\u00e9" * 200 + ".bvh": b"x"}, b"is longer than 255 bytes"),
+        ({"/".join(["d"] * 40) + "/a.bvh": b"x"}, b"folders deep, over 32"),
+        ({"upload/foo": b"x", "upload/foo/bar.txt": b"y"}, b"needs a folder of that name"),
+        ({"upload/foo/bar.txt": b"y", "upload/foo": b"x"}, b"needs a folder of that name"),
+        ({}, b"the archive holds no files"),
+    ],
+    ids=["long name", "long in bytes", "deep", "file then folder", "folder then file", "empty"],
+)
+def test_unstorable_archive_entries_are_a_form_error_naming_them(
+    staff_client, settings, names, message
+):
+    response = _post_archive(staff_client, _zip_with(names))
+    assert response.status_code == 200
+    assert message in response.content, response.content[-2000:]
+    _assert_nothing_written(settings)
+
+
+def test_an_archive_naming_a_file_twice_is_refused():
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as bundle:
+        bundle.writestr("upload/a.bvh", b"one")
+        with pytest.warns(UserWarning, match="Duplicate name"):
+            bundle.writestr("upload/a.bvh", b"two")
+    buffer.seek(0)
+    with pytest.raises(UploadError, match="holds this file twice"):
+        upload_extract_zip(buffer, Path("/nonexistent"), max_bytes=2**20)
+
+
+def test_a_folder_upload_with_a_file_where_a_folder_is_needed_is_refused(staff_client, settings):
+    uploads = [SimpleUploadedFile("foo", b"x"), SimpleUploadedFile("bar.txt", b"y")]
+    response = staff_client.post(
+        reverse("annotator:take_upload"),
+        {
+            "project": "web",
+            "kind": "semantic",
+            "files": uploads,
+            "paths": json.dumps(["takes/foo", "takes/foo/bar.txt"]),
+        },
+    )
+    assert response.status_code == 200
+    assert b"needs a folder of that name" in response.content
+    _assert_nothing_written(settings)
+
+
+_name_part = st.one_of(
+    st.sampled_from(["a", "foo", "sem", "x.bvh", ".", "..", "", "C:", "con", "\u00e9" * 130]),
+    st.text(alphabet=st.characters(codec="utf-8", exclude_characters="/"), min_size=1, max_size=8),
+    st.integers(200, 300).map(lambda n: "n" * n),
+)
+_entry_name = st.lists(_name_part, min_size=1, max_size=40).map("/".join)
+
+
+@FUZZ_UPLOADS
+@given(names=st.lists(_entry_name, max_size=6))
+def test_any_archive_names_are_stored_safely_or_refused_whole(staff_client, settings, names):
+    """Archive-name fuzzing: no 500; accepted entries land inside the upload folder, else nothing."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as bundle, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # duplicate names are part of the fuzz
+        for name in names:
+            bundle.writestr(name, b"x")
+    response = _post_archive(staff_client, buffer.getvalue())
+    uploads = Path(settings.VAR_DIR) / "uploads"
+    if response.status_code == 302:
+        written = [p for p in uploads.rglob("*") if p.is_file()]
+        assert written and all(uploads in p.resolve().parents for p in written)
+        shutil.rmtree(uploads)
+        ImportJob.objects.all().delete()
+        AnnotationProject.objects.all().delete()
+    else:
+        assert response.status_code == 200, response.status_code
+        assert b"errorlist" in response.content
+        _assert_nothing_written(settings)
