@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import logging
+import os
 import secrets
 import shutil
 from collections.abc import Callable, Collection
@@ -246,9 +248,11 @@ def takes_import_dir(
     project: AnnotationProject | None,
     on_progress: ProgressCallback | None = None,
     skip: Collection[str] = (),
+    paths_relative: bool = False,
 ) -> list[ImportOutcome]:
     """Return one outcome per take found under root (but the stems in skip), each imported
-    atomically."""
+    atomically; with paths_relative, messages name files relative to root (an upload's folder
+    is the server's business: the person who uploaded knows the paths inside their archive)."""
     sources = takes_discover(Path(root))
     outcomes = []
     for number, source in enumerate(sources, start=1):
@@ -257,10 +261,27 @@ def takes_import_dir(
         if on_progress is not None:
             on_progress(number, len(sources), None, source.stem)
         outcome = take_source_import(source=source, project=project)
+        if paths_relative:
+            outcome = _paths_relative(outcome, Path(root))
         outcomes.append(outcome)
         if on_progress is not None:
             on_progress(number, len(sources), outcome, source.stem)
     return outcomes
+
+
+def _paths_relative(outcome: ImportOutcome, root: Path) -> ImportOutcome:
+    prefixes = {f"{root}{os.sep}", f"{root.resolve()}{os.sep}"}
+
+    def relative(text: str) -> str:
+        for prefix in prefixes:
+            text = text.replace(prefix, "")
+        return text
+
+    return dataclasses.replace(
+        outcome,
+        message=relative(outcome.message),
+        warnings=[relative(warning) for warning in outcome.warnings],
+    )
 
 
 def import_job_create(*, project: AnnotationProject, user, upload_dir: Path) -> ImportJob:
@@ -307,7 +328,11 @@ def import_job_execute(*, job_id: int) -> ImportJob:
 
         try:
             takes_import_dir(
-                root=Path(job.upload_dir), project=job.project, on_progress=record, skip=reported
+                root=Path(job.upload_dir),
+                project=job.project,
+                on_progress=record,
+                skip=reported,
+                paths_relative=True,
             )
         except Exception as error:  # the job records any failure for the page to show
             logger.exception("import job %s failed", job.pk)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 import warnings
 from dataclasses import dataclass
 from typing import Literal
@@ -57,17 +58,52 @@ def _to_float32(data: np.ndarray, path: str) -> np.ndarray:
     raise FormatError(path, f"unsupported WAV sample type {data.dtype}")
 
 
+def _check_format_chunk(path: str) -> None:
+    """Refuse, in words, a RIFF "fmt " chunk that declares no channels or samples of no size
+    (scipy divides by them and reports "integer division or modulo by zero")."""
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    if len(head) < 12 or head[:4] not in (b"RIFF", b"RIFX") or head[8:12] != b"WAVE":
+        return  # scipy names what is wrong with the container
+    order = "<" if head[:4] == b"RIFF" else ">"
+    at = 12
+    while at + 8 <= len(head):
+        chunk, size = head[at : at + 4], struct.unpack(order + "I", head[at + 4 : at + 8])[0]
+        if chunk == b"fmt ":
+            if at + 24 > len(head):
+                raise FormatError(path, "truncated WAV file: it ends inside the format chunk")
+            if size < 16:
+                raise FormatError(path, f"the WAV format chunk is {size} bytes, too short")
+            channels, rate = struct.unpack(order + "HI", head[at + 10 : at + 16])
+            block, bits = struct.unpack(order + "HH", head[at + 20 : at + 24])
+            if channels == 0:
+                raise FormatError(path, "the WAV header declares 0 audio channels")
+            if bits == 0 or block == 0:
+                raise FormatError(
+                    path, f"the WAV header declares {bits}-bit samples in {block}-byte frames"
+                )
+            if rate == 0:
+                raise FormatError(path, "bad sample rate 0")
+            return
+        at += 8 + size + (size & 1)
+
+
 def read_wav(path: str | os.PathLike[str]) -> Audio:
     """Return the samples (float32 in [-1, 1]) and sample rate of a WAV file."""
     path = os.fspath(path)
     if os.path.getsize(path) == 0:
         raise FormatError(path, "empty file")
+    _check_format_chunk(path)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", wavfile.WavFileWarning)
             rate, data = wavfile.read(path, mmap=False)
-    except Exception as err:  # scipy raises assorted errors on damaged headers (even NameErrors)
-        raise FormatError(path, f"not a readable WAV file: {err or type(err).__name__}") from None
+    except ValueError as err:  # scipy's own words for what it does not understand
+        raise FormatError(path, f"not a readable WAV file: {err or 'damaged header'}") from None
+    except Exception:  # scipy also fails on damaged headers with Python's own errors
+        raise FormatError(
+            path, "not a readable WAV file: its header is damaged (chunk sizes or fields)"
+        ) from None
     for warning in caught:
         if "EOF" in str(warning.message):
             raise FormatError(path, f"truncated WAV file: {warning.message}")

@@ -73,6 +73,17 @@ class _Tokens:
             raise FormatError(self.path, f"malformed TextGrid: {what} is out of range", line=line)
         return value[1:-1].replace('""', '"') if kind == "string" else value
 
+    def time(self, what: str) -> float:
+        """Take a time in seconds; FormatError naming it when it is negative."""
+        value = float(self.take("number", what))
+        if value < 0:
+            raise FormatError(
+                self.path,
+                f"malformed TextGrid: {what} is {value:g} s; times cannot be negative",
+                line=self.items[self.pos - 1][2],
+            )
+        return value
+
     def count(self, what: str) -> int:
         value = self.take("number", what)
         if not value.isascii() or not value.isdigit() or len(value) > 9:
@@ -102,8 +113,8 @@ def _check_structure(text: str, path: str) -> list[_Tier]:
     tokens.take("string", "the file type")
     if tokens.take("string", "the object class") != "TextGrid":
         raise FormatError(path, "not a Praat TextGrid (its object class is not 'TextGrid')", line=2)
-    tokens.take("number", "xmin")
-    tokens.take("number", "xmax")
+    tokens.time("the start time of the TextGrid")
+    tokens.time("the end time of the TextGrid")
     tiers: list[_Tier] = []
     if tokens.take("flag", "the tiers flag") == "<absent>":
         return tiers
@@ -116,15 +127,23 @@ def _check_structure(text: str, path: str) -> list[_Tier]:
                 line=tokens.items[tokens.pos - 1][2],
             )
         name = tokens.take("string", f"the name of tier {t}")
-        tokens.take("number", f"xmin of tier {name!r}")
-        tokens.take("number", f"xmax of tier {name!r}")
+        tokens.time(f"the start time of tier {name!r}")
+        tokens.time(f"the end time of tier {name!r}")
         size = tokens.count(f"the size of tier {name!r}")
         entries = []
         for i in range(1, size + 1):
             where = f"of {'interval' if kind == 'IntervalTier' else 'point'} {i} of tier {name!r}"
-            start = end = float(tokens.take("number", f"the time {where}"))
-            if kind == "IntervalTier":
-                end = float(tokens.take("number", f"the end time {where}"))
+            interval = kind == "IntervalTier"
+            start = end = tokens.time(f"the {'start ' if interval else ''}time {where}")
+            if interval:
+                end = tokens.time(f"the end time {where}")
+                if end < start:
+                    raise FormatError(
+                        path,
+                        f"malformed TextGrid: interval {i} of tier {name!r} ends at {end:g} s, "
+                        f"before it starts ({start:g} s)",
+                        line=tokens.items[tokens.pos - 1][2],
+                    )
             entries.append((start, end, tokens.take("string", f"the label {where}")))
         tiers.append((kind, entries))
     if tokens.pos < len(tokens.items):

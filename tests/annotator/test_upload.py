@@ -150,9 +150,13 @@ def test_bad_take_in_an_upload_is_listed_as_failed(
     assert job.status == "done"
     failed = [row for row in job.report if row["status"] == "failed"]
     assert [row["stem"] for row in failed] == [stem]
-    assert f"{stem}.wav" in failed[0]["message"]
+    # The path inside the archive, never the server's upload folder.
+    assert failed[0]["message"].startswith(f"upload/{stem}.wav: not a readable WAV file")
+    assert job.upload_dir not in failed[0]["message"]
+    assert "var" not in failed[0]["message"].split(":")[0]
     page = staff_client.get(response.url)
     assert b"1 take failed" in page.content
+    assert job.upload_dir.encode() not in page.content
 
 
 def test_annotators_cannot_open_the_import_page(client):

@@ -141,7 +141,18 @@ def test_full_scale_positive_is_clipped_when_written_as_pcm16(tmp_path):
         (
             b"RIFF\x00\x00\x00\x00WAVEfmt \x10\x00\x00\x00\x01\x00\x01\x00\x80>\x00\x00"
             b"\x00}\x00\x00\x02\x00\x10\x00data\x04\x00\x00\x00\x00\x00\x00\x00",
-            "not a readable WAV",
+            "not a readable WAV file: its header is damaged",
+        ),
+        # 0 channels / 0-bit samples: scipy divides by them ("integer division or modulo by zero").
+        (
+            b"RIFF\x28\x00\x00\x00WAVEfmt \x10\x00\x00\x00\x01\x00\x00\x00\x80>\x00\x00"
+            b"\x00}\x00\x00\x02\x00\x10\x00data\x04\x00\x00\x00\x00\x00\x00\x00",
+            "the WAV header declares 0 audio channels",
+        ),
+        (
+            b"RIFF\x28\x00\x00\x00WAVEfmt \x10\x00\x00\x00\x01\x00\x01\x00\x80>\x00\x00"
+            b"\x00}\x00\x00\x00\x00\x00\x00data\x04\x00\x00\x00\x00\x00\x00\x00",
+            "the WAV header declares 0-bit samples in 0-byte frames",
         ),
     ],
 )
@@ -150,12 +161,16 @@ def test_bad_files(tmp_path, blob, reason):
     with pytest.raises(FormatError) as err:
         read_wav(tmp_path / "bad.wav")
     assert reason in err.value.reason and err.value.path == str(tmp_path / "bad.wav")
+    assert "division" not in err.value.reason and "local variable" not in err.value.reason
 
 
 def test_truncated_files(tmp_path):
     wavfile.write(tmp_path / "ok.wav", RATE, np.zeros(1000, dtype=np.int16))
     data = (tmp_path / "ok.wav").read_bytes()
-    for cut, reason in [(len(data) // 2, "truncated"), (30, "not a readable WAV")]:
+    for cut, reason in [
+        (len(data) // 2, "truncated"),
+        (30, "truncated WAV file: it ends inside the format chunk"),
+    ]:
         (tmp_path / "cut.wav").write_bytes(data[:cut])
         with pytest.raises(FormatError, match=reason):
             read_wav(tmp_path / "cut.wav")

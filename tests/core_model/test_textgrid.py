@@ -169,6 +169,37 @@ def test_an_infinite_time_is_a_format_error(tmp_path, value):
 
 
 @pytest.mark.parametrize("make", [long_textgrid, short_textgrid])
+@pytest.mark.parametrize(
+    "entries, reason",
+    [
+        (
+            [(-2, 0.5, "hi"), (0.5, 4, "there")],
+            "the start time of interval 1 of tier 'words' is -2 s; times cannot be negative",
+        ),
+        (
+            [(0, -0.5, "hi"), (0.5, 4, "there")],
+            "the end time of interval 1 of tier 'words' is -0.5 s; times cannot be negative",
+        ),
+        (
+            [(0, 2, "hi"), (3, 2.5, "there")],
+            "interval 2 of tier 'words' ends at 2.5 s, before it starts (3 s)",
+        ),
+    ],
+    ids=["negative start", "negative end", "reversed"],
+)
+def test_negative_and_reversed_times_are_named_with_their_line(tmp_path, make, entries, reason):
+    # praatio's long-format reader drops a time's minus sign, and its short-format reader keeps
+    # a negative start: neither may reach the take.
+    text = make([("IntervalTier", "words", entries)])
+    bad = next(str(v) for a, b, _ in entries for v in (a, b) if v < 0 or (v == b and b < a))
+    with pytest.raises(FormatError) as err:
+        read_textgrid(write(tmp_path, text))
+    assert err.value.reason == f"malformed TextGrid: {reason}"
+    lines = text.split("\n")
+    assert bad in lines[err.value.line - 1]
+
+
+@pytest.mark.parametrize("make", [long_textgrid, short_textgrid])
 def test_a_count_of_thousands_of_digits_is_a_format_error(tmp_path, make):
     # Found by the fuzz tests: int() refuses over 4300 digits with a ValueError.
     text = make([("IntervalTier", "words", WORDS)])
