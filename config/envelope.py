@@ -18,8 +18,14 @@ def error_body(code: str, message: str, details: dict | None = None) -> dict:
 def error_response(
     code: str, message: str, status: int, details: dict | None = None
 ) -> JsonResponse:
-    """Return the error's envelope as a JSON response with the given status."""
-    return JsonResponse(error_body(code, message, details), status=status)
+    """Return the error's envelope as a JSON response with the given status.
+
+    NaN and Infinity are not JSON: a detail holding one raises here (a bug to fix where the
+    value came from) rather than reaching a client as a body its parser rejects.
+    """
+    return JsonResponse(
+        error_body(code, message, details), status=status, json_dumps_params={"allow_nan": False}
+    )
 
 
 # What the URL resolver and django-ninja answer as plain pages under /api/.

@@ -7,6 +7,7 @@ to /s/<token>/, which sends them where they are, so a reload resumes and nothing
 from __future__ import annotations
 
 import json
+import math
 from functools import wraps
 from urllib.parse import urlencode
 
@@ -299,6 +300,8 @@ def trial_played(request: HttpRequest, participant: Participant, seq: int) -> Ht
         play_seconds = float(raw)
     except (TypeError, ValueError):
         return error_response("invalid", "play_seconds must be a number", 400)
+    if not math.isfinite(play_seconds) or play_seconds < 0:
+        return error_response("invalid", "play_seconds must be a finite number ≥ 0", 400)
     try:
         trial = trial_play_record(participant=participant, seq=seq, play_seconds=play_seconds)
     except Trial.DoesNotExist:

@@ -24,6 +24,9 @@ from studies.playlists import Candidate, attention_positions, playlist_build
 
 # A clip counts as played through when the browser played this share of it.
 PLAYED_FRACTION = 0.9
+# A browser's played ranges can overlap the end by a few frames; a report beyond this is forged.
+PLAYED_BEYOND_FRACTION = 1.05
+PLAYED_BEYOND_S = 0.5
 
 
 class StudyNotOpen(Exception):
@@ -344,10 +347,18 @@ def trial_play_record(*, participant: Participant, seq: int, play_seconds: float
         if participant.stage != Participant.Stage.TRIALS or trial.rated_at is not None:
             raise RatingRefused("this clip is no longer open", code="closed")
         duration = trial.stimulus.duration
-        if not math.isfinite(play_seconds) or play_seconds < PLAYED_FRACTION * duration:
+        if not math.isfinite(play_seconds) or play_seconds < 0:
+            raise ValueError(f"play_seconds must be a finite number ≥ 0, got {play_seconds!r}")
+        if play_seconds < PLAYED_FRACTION * duration:
             raise RatingRefused(
                 "the clip has not been played to the end",
                 code="not_played",
+                details={"play_seconds": play_seconds, "clip_seconds": duration},
+            )
+        if play_seconds > duration * PLAYED_BEYOND_FRACTION + PLAYED_BEYOND_S:
+            raise RatingRefused(
+                f"{play_seconds:.1f} s of playing is more than the clip holds ({duration:.1f} s)",
+                code="implausible_play",
                 details={"play_seconds": play_seconds, "clip_seconds": duration},
             )
         trial.play_count += 1

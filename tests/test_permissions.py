@@ -43,7 +43,7 @@ BODIES = {
     ("POST", "api:heartbeat"): {"active_seconds": 5},
 }
 FORMS = {
-    ("POST", "studies:trial_played"): {"play_seconds": "30"},
+    ("POST", "studies:trial_played"): {"play_seconds": "2.0"},  # the clips last 2 s
     ("POST", "annotator:assignment_action"): {"username": "other"},
 }
 

@@ -3,6 +3,7 @@ duplicates, attention exclusion, completion code or redirect, page times, thrott
 
 from __future__ import annotations
 
+import json
 from datetime import timedelta
 
 import pytest
@@ -103,6 +104,15 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     short = client.post(played, {"play_seconds": 0.5})
     assert short.status_code == 409 and short.json()["error"]["code"] == "not_played"
     assert client.post(played, {"play_seconds": "x"}).json()["error"]["code"] == "invalid"
+    for forged in ("nan", "inf", "-inf", "-1"):
+        answer = client.post(played, {"play_seconds": forged})
+        assert answer.status_code == 400 and answer.json()["error"]["code"] == "invalid"
+    # Non-finite numbers never reach a reply: every answer is strict JSON.
+    too_long = client.post(played, {"play_seconds": trial.stimulus.duration * 3})
+    assert too_long.status_code == 409
+    body = json.loads(too_long.content, parse_constant=_refuse_constant)
+    assert body["error"]["code"] == "implausible_play"
+    assert not Trial.objects.get(pk=trial.pk).played_at
     ok = client.post(played, {"play_seconds": 2.0})
     assert ok.status_code == 200 and ok.json()["played"] is True
     # Once played, the page unlocks the answers (also after a reload) and the rating counts.
@@ -120,6 +130,10 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     # A double submit changes nothing.
     assert client.post(url, {"q_quality": 1}).status_code == 302
     assert Rating.objects.get().value == 4
+
+
+def _refuse_constant(name: str):
+    raise AssertionError(f"{name} is not JSON")
 
 
 def test_a_reload_resumes_at_the_current_clip(study):
