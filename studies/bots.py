@@ -10,7 +10,9 @@ through HTTP.
 
 from __future__ import annotations
 
+import html
 import random
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -31,6 +33,7 @@ DEFAULT_QUALITY = {
     "noisy": 0.3,
     "mean_pose": 0.1,
 }
+_FINISH_LINK = re.compile(r'href="([^"]*)" id="finish-link"')
 # The most requests one bot makes before it gives up (a flow that never ends is a bug).
 _MAX_STEPS = 2000
 
@@ -160,6 +163,10 @@ class Bot:
                 result.ratings += len(answers)
                 response = self._post(url, answers)
             else:
+                # The end page's button to the study's redirect (e.g. Prolific's completion URL).
+                finish = _FINISH_LINK.search(response.content.decode())
+                if finish:
+                    result.finish = html.unescape(finish.group(1))
                 break
             if response.status_code != 302:
                 raise BotError(f"{url}: the page did not move on ({response.status_code})")

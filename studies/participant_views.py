@@ -126,9 +126,28 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
             status=403,
         )
     except DuplicateParticipant as duplicate:
-        # The same browser coming back by the same link resumes; anyone else is refused.
-        if request.session.get(session_key) == duplicate.participant.token:
-            return redirect("studies:resume", token=duplicate.participant.token)
+        known = duplicate.participant
+        # The same browser coming back by the same link resumes.
+        if request.session.get(session_key) == known.token:
+            return redirect("studies:resume", token=known.token)
+        # Another browser of the same person: the platform sends the same session id again
+        # (Prolific keeps SESSION_ID per submission), which a stranger with only the
+        # participant id does not know.
+        session_id = request.GET.get("SESSION_ID", "").strip()
+        if session_id and session_id == known.external_session_id:
+            request.session[session_key] = known.token
+            if known.stage == Participant.Stage.DONE:
+                return redirect("studies:done", token=known.token)
+            return render(
+                request,
+                "studies/participant_resume.html",
+                {
+                    "study": study,
+                    "resume_url": reverse("studies:resume", args=[known.token]),
+                    "progress": selectors.participant_progress(known),
+                },
+                status=409,
+            )
         return render(
             request,
             "studies/participant_message.html",
@@ -346,12 +365,17 @@ def done(request: HttpRequest, participant: Participant) -> HttpResponse:
     if participant.stage != Participant.Stage.DONE:
         return _resume(participant)
     finish_url = selectors.participant_finish_url(participant)
-    if finish_url and participant.status == Participant.Status.COMPLETED:
-        return redirect(finish_url)
     context = {
         "participant": participant,
         "study": participant.study,
         "code": selectors.participant_code(participant),
         "finish_url": finish_url,
+        "platform": _platform_name(finish_url),
+        # The page (with the code and the button) shows first, then forwards by itself.
+        "forward_url": finish_url if participant.status == Participant.Status.COMPLETED else "",
     }
     return render(request, "studies/done.html", context)
+
+
+def _platform_name(finish_url: str) -> str:
+    return "Prolific" if "prolific." in finish_url else "the recruiting platform"

@@ -192,6 +192,41 @@ def test_duplicate_prolific_ids_are_refused(study):
     assert Participant.objects.filter(study=study, external_id="").count() == 2
 
 
+def test_the_same_person_in_a_second_browser_resumes_and_a_finished_one_sees_the_end(study):
+    first = Client()
+    participant = start(first, study, pid="P2", SESSION_ID="sess-77")
+    to_trials(first, participant)
+    play_and_rate(first, participant)
+    link = reverse("studies:start", args=[study.slug])
+    # The platform sends the participant id with the same session id: a resume link, not a wall.
+    phone = Client()
+    page = phone.get(link, {"PROLIFIC_PID": "P2", "STUDY_ID": "ST", "SESSION_ID": "sess-77"})
+    assert page.status_code == 409
+    resume = reverse("studies:resume", args=[participant.token])
+    assert f'href="{resume}"' in page.content.decode()
+    assert b"You have rated 1 of" in page.content
+    assert phone.get(resume)["Location"].startswith(f"/s/{participant.token}/clip/")
+    # The id alone (or a wrong session id) is not enough to take over someone's session.
+    for query in ({"PROLIFIC_PID": "P2"}, {"PROLIFIC_PID": "P2", "SESSION_ID": "guess"}):
+        refused = Client().get(link, query)
+        assert refused.status_code == 409 and b"already taken part" in refused.content
+        assert participant.token.encode() not in refused.content
+    # Once finished, the second browser lands on the end page with the code.
+    _finish(first, participant)
+    again = Client().get(link, {"PROLIFIC_PID": "P2", "SESSION_ID": "sess-77"}, follow=True)
+    assert again.status_code == 200
+    assert study.completion_code.encode() in again.content
+
+
+def test_an_excluded_prolific_participant_is_told_to_return_the_study(client, study):
+    participant = start(client, study, pid="P3")
+    to_trials(client, participant)
+    _finish(client, participant, fail_attention=2)
+    page = client.get(reverse("studies:done", args=[participant.token]))
+    assert page.status_code == 200
+    assert b'id="return-advice"' in page.content and b"Return submission" in page.content
+
+
 def test_a_start_that_slips_past_the_duplicate_check_is_still_refused(study, monkeypatch):
     first = participant_start(study=study, external_id="RACE")
     # As if the other start committed just after this one looked: the unique constraint
@@ -256,8 +291,14 @@ def test_completion_redirects_with_the_code(client, label_project):
     to_trials(client, participant)
     _finish(client, participant)
     response = client.get(reverse("studies:done", args=[participant.token]))
-    assert response.status_code == 302
-    assert response["Location"] == "https://app.prolific.com/submissions/complete?cc=C0DE42"
+    # The end page offers the redirect (and forwards by itself), with the code in view.
+    assert response.status_code == 200
+    url = "https://app.prolific.com/submissions/complete?cc=C0DE42"
+    page = response.content.decode()
+    assert f'href="{url}" id="finish-link"' in page
+    assert "Return to Prolific to confirm your completion" in page
+    assert f'<meta http-equiv="refresh" content="3; url={url}">' in page
+    assert "C0DE42" in page
 
 
 def test_two_failed_attention_checks_exclude_politely(client, study):
