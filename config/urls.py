@@ -4,8 +4,13 @@ from django.contrib import admin
 from django.contrib.auth import views as auth_views
 from django.urls import include, path
 
-from annotator.api import api
-from config.login import login_throttled
+from config.converters import converters_register
+
+# Before the apps' URLconfs are imported below: their routes use <id:…>.
+converters_register()
+
+from annotator.api import api  # noqa: E402
+from config.login import login_throttled  # noqa: E402
 
 urlpatterns = [
     path("login/", login_throttled(auth_views.LoginView.as_view()), name="login"),

@@ -13,17 +13,17 @@ urlpatterns = [
     path("studies/<slug:slug>/questions/add/", views.question_add, name="question_add"),
     path("studies/<slug:slug>/stimuli/add/", views.stimulus_add, name="stimulus_add"),
     path(
-        "studies/<slug:slug>/stimuli/<int:stimulus_id>/",
+        "studies/<slug:slug>/stimuli/<id:stimulus_id>/",
         views.stimulus_preview,
         name="stimulus_preview",
     ),
     path(
-        "studies/<slug:slug>/stimuli/<int:stimulus_id>/<str:kind>/",
+        "studies/<slug:slug>/stimuli/<id:stimulus_id>/<str:kind>/",
         views.stimulus_media,
         name="stimulus_media",
     ),
     path(
-        "studies/<slug:slug>/generations/<int:generation_id>/remove/",
+        "studies/<slug:slug>/generations/<id:generation_id>/remove/",
         views.stimulus_generation_remove,
         name="stimulus_generation_remove",
     ),
@@ -35,12 +35,12 @@ urlpatterns = [
     path("s/<str:token>/consent/", participant_views.consent, name="consent"),
     path("s/<str:token>/instructions/", participant_views.instructions, name="instructions"),
     path("s/<str:token>/about-you/", participant_views.demographics, name="demographics"),
-    path("s/<str:token>/clip/<int:seq>/", participant_views.trial, name="trial"),
+    path("s/<str:token>/clip/<id:seq>/", participant_views.trial, name="trial"),
     path(
-        "s/<str:token>/clip/<int:seq>/played/", participant_views.trial_played, name="trial_played"
+        "s/<str:token>/clip/<id:seq>/played/", participant_views.trial_played, name="trial_played"
     ),
     path(
-        "s/<str:token>/clip/<int:seq>/media/<str:kind>/",
+        "s/<str:token>/clip/<id:seq>/media/<str:kind>/",
         participant_views.trial_media,
         name="trial_media",
     ),
