@@ -5,7 +5,8 @@ demographics, and for every clip loads the page, posts the play event and rates 
 ratings come from a hidden quality per stimulus kind (or per method label) plus a per-bot bias
 and noise; it fails attention clips at a given rate. The bot reads its trial's stimulus from the
 database the way oTree's bots read their player (to know what it "sees"); every write goes
-through HTTP.
+through HTTP but one: a bot "watches" a clip instantly, so it moves the clip's first showing back
+by the clip's length before reporting the play (the server refuses plays reported sooner).
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ import random
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from datetime import timedelta
 
 from django.conf import settings
 from django.test import Client
 from django.urls import reverse
+from django.utils import timezone
 
 from studies.models import Participant, Study, Trial
 from studies.participation import trial_questions
@@ -151,6 +154,7 @@ class Bot:
                 trial = Trial.objects.select_related("stimulus", "participant__study").get(
                     participant=participant, seq=seq
                 )
+                _watch_instantly(trial)
                 self._post(
                     reverse("studies:trial_played", args=[token, seq]),
                     {"play_seconds": f"{trial.stimulus.duration:.3f}"},
@@ -178,6 +182,14 @@ class Bot:
         result.participant = participant
         result.status = participant.status
         return result
+
+
+def _watch_instantly(trial: Trial) -> None:
+    """Move the clip page's first showing back by the clip's length: a bot watches in no time,
+    and the server's clock check (a clip cannot be reported played before it could have played)
+    would refuse it. The only write a bot makes outside HTTP."""
+    shown = timezone.now() - timedelta(seconds=trial.stimulus.duration + 1)
+    Trial.objects.filter(pk=trial.pk).update(shown_at=shown)
 
 
 def participants_simulate(

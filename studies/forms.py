@@ -22,6 +22,7 @@ class StudyForm(forms.ModelForm):
             "clips_per_participant",
             "attention_checks",
             "max_attention_failures",
+            "max_fast_plays",
             "completion_code",
             "screened_out_code",
             "redirect_url",

@@ -53,6 +53,13 @@ class Study(models.Model):
         validators=[MinValueValidator(1)],
         help_text="A participant who fails this many attention clips is excluded.",
     )
+    max_fast_plays = models.PositiveSmallIntegerField(
+        null=True,
+        blank=True,
+        help_text="Analysis rule: a participant with more fast plays than this (clips reported "
+        "played sooner after the clip page was served than the clip lasts) counts as excluded "
+        "in the analysis and the CSV. Empty = no such rule.",
+    )
     completion_code = models.CharField(max_length=64, default=_completion_code)
     screened_out_code = models.CharField(
         max_length=64,

@@ -27,6 +27,9 @@ PLAYED_FRACTION = 0.9
 # A browser's played ranges can overlap the end by a few frames; a report beyond this is forged.
 PLAYED_BEYOND_FRACTION = 1.05
 PLAYED_BEYOND_S = 0.5
+# How much sooner than PLAYED_FRACTION of the clip's length (by the server's clock, from the clip
+# page's first serving) a play report may come: the page and the report travel in opposite ways.
+PLAY_CLOCK_SLACK_S = 0.5
 
 
 class StudyNotOpen(Exception):
@@ -361,12 +364,28 @@ def trial_play_record(*, participant: Participant, seq: int, play_seconds: float
                 code="implausible_play",
                 details={"play_seconds": play_seconds, "clip_seconds": duration},
             )
+        # The browser's word is checked against the server's clock: the clip page was first
+        # served at shown_at, so the clip cannot have played through before shown_at + its length.
+        since_shown = None if trial.shown_at is None else (now - trial.shown_at).total_seconds()
+        if since_shown is None or since_shown < PLAYED_FRACTION * duration - PLAY_CLOCK_SLACK_S:
+            served = (
+                "its page was never served"
+                if since_shown is None
+                else f"its page was served {since_shown:.1f} s ago"
+            )
+            raise RatingRefused(
+                f"the clip cannot have played to the end yet: it lasts {duration:.1f} s and {served}",
+                code="too_soon",
+                details={
+                    "clip_seconds": duration,
+                    "seconds_since_shown": None if since_shown is None else round(since_shown, 3),
+                },
+            )
         trial.play_count += 1
         if trial.played_at is None:
             trial.played_at = now
             trial.play_seconds = float(play_seconds)
-            shown = trial.shown_at or now
-            trial.play_wall_seconds = (now - shown).total_seconds()
+            trial.play_wall_seconds = since_shown
         trial.save(update_fields=["play_count", "played_at", "play_seconds", "play_wall_seconds"])
         if fields := _lease_extend(participant, now):
             participant.save(update_fields=fields)

@@ -158,9 +158,15 @@ class RatingRow:
 
     @property
     def fast_play(self) -> bool:
-        """Return whether the play event came sooner than the clip could play (server clock)."""
-        wall = self.trial.play_wall_seconds
-        return wall is not None and wall < 0.9 * self.stimulus.duration
+        """Return whether the play was reported sooner after the clip page was served than the
+        clip lasts (server clock): seeking or a sped-up player, allowed but flagged."""
+        return trial_fast_play(self.trial, self.stimulus)
+
+
+def trial_fast_play(trial: Trial, stimulus: Stimulus) -> bool:
+    """Return whether a trial's play report came sooner after its page than the clip lasts."""
+    wall = trial.play_wall_seconds
+    return wall is not None and wall < stimulus.duration
 
 
 def study_rating_rows(study: Study, *, include_attention: bool = True) -> list[RatingRow]:

@@ -18,14 +18,14 @@ from django.conf import settings
 from django.contrib.auth import get_user_model
 from django.db import transaction
 from django.test import Client
-from django.urls import URLPattern, URLResolver, get_resolver, resolve
+from django.urls import URLPattern, URLResolver, get_resolver, resolve, reverse
 
 from annotator.assignment import assignment_next
 from annotator.models import ImportJob
 from core_model.runs.models import ModelRun
 from studies.models import StimulusGeneration
 from tests.annotator.factories import make_project, make_rater, put_segment
-from tests.studies.factories import make_study, start, to_trials
+from tests.studies.factories import make_study, start, to_trials, watched
 
 SECURITY_MD = Path(__file__).resolve().parent.parent / "docs" / "SECURITY.md"
 ROLES = ("anonymous", "participant", "annotator", "staff")
@@ -166,6 +166,8 @@ def world(demo_dir, django_capture_on_commit_callbacks):
     to_trials(participant_client, participant)
     participant.refresh_from_db()
     trial = participant.trials.order_by("seq").first()
+    participant_client.get(reverse("studies:trial", args=[participant.token, trial.seq]))
+    watched(trial)
     job = ImportJob.objects.create(project=project, created_by=staff, upload_dir="/nonexistent")
     run = _finished_run(project, take.stem)
     generation = StimulusGeneration.objects.create(

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import re
+from datetime import timedelta
 
 from django.test import Client
 from django.urls import reverse
+from django.utils import timezone
 
-from studies.models import Participant, Study
+from studies.models import Participant, Study, Trial
 from studies.services import (
     question_add,
     stimuli_add_baselines,
@@ -72,12 +74,20 @@ def to_trials(client: Client, participant: Participant) -> None:
     assert response.status_code == 302, response.content
 
 
+def watched(trial) -> None:
+    """Move the trial's first showing back by its clip's length, as if it had played meanwhile
+    (the server refuses a play reported sooner than the clip could have played)."""
+    shown = timezone.now() - timedelta(seconds=trial.stimulus.duration + 1)
+    Trial.objects.filter(pk=trial.pk).update(shown_at=shown)
+
+
 def play_and_rate(client: Client, participant: Participant, value=None):
     """Play and rate the participant's current trial (the expected value on attention clips)."""
     participant.refresh_from_db()
     trial = participant.trials.filter(rated_at__isnull=True).order_by("seq").first()
     t = participant.token
     client.get(reverse("studies:trial", args=[t, trial.seq]))
+    watched(trial)
     played = client.post(
         reverse("studies:trial_played", args=[t, trial.seq]),
         {"play_seconds": trial.stimulus.duration},

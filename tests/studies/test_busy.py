@@ -9,7 +9,7 @@ from django.urls import reverse
 
 from studies.models import Rating
 from tests.busy import assert_busy, short_timeout, sqlite_write_lock
-from tests.studies.factories import start, to_trials
+from tests.studies.factories import start, to_trials, watched
 
 pytestmark = pytest.mark.django_db(transaction=True)
 
@@ -23,6 +23,7 @@ def test_participant_pages_on_a_locked_database_are_503_not_500(client, study, s
     trial_url = reverse("studies:trial", args=[token, 1])
     assert client.get(trial_url).status_code == 200
     trial = participant.trials.get(seq=1)
+    watched(trial)
     played = reverse("studies:trial_played", args=[token, 1])
     seconds = {"play_seconds": trial.stimulus.duration}
     answers = {f"q_{q.key}": 4 for q in study.questions.filter(audio=not trial.muted)}

@@ -14,7 +14,7 @@ from django.utils import timezone
 from studies import participation
 from studies.models import Participant, Rating, Study, Trial
 from studies.participation import DuplicateParticipant, participant_start, stimulus_load
-from tests.studies.factories import make_study, play_and_rate, start, to_trials
+from tests.studies.factories import make_study, play_and_rate, start, to_trials, watched
 
 pytestmark = pytest.mark.django_db
 
@@ -113,6 +113,11 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     body = json.loads(too_long.content, parse_constant=_refuse_constant)
     assert body["error"]["code"] == "implausible_play"
     assert not Trial.objects.get(pk=trial.pk).played_at
+    # The browser's word is checked against the server's clock: the page was served just now.
+    too_soon = client.post(played, {"play_seconds": 2.0})
+    assert too_soon.status_code == 409 and too_soon.json()["error"]["code"] == "too_soon"
+    assert too_soon.json()["error"]["details"]["seconds_since_shown"] < 2.0
+    watched(trial)
     ok = client.post(played, {"play_seconds": 2.0})
     assert ok.status_code == 200 and ok.json()["played"] is True
     # Once played, the page unlocks the answers (also after a reload) and the rating counts.
@@ -161,6 +166,8 @@ def test_a_later_or_unknown_clip_takes_no_rating_and_leads_back_to_the_current_o
     here = reverse("studies:trial", args=[token, first.seq])
     ahead = reverse("studies:trial", args=[token, later.seq])
     # Even with the later clip played, its rating waits until the current one is rated.
+    client.get(ahead)
+    watched(later)
     played = client.post(
         reverse("studies:trial_played", args=[token, later.seq]),
         {"play_seconds": later.stimulus.duration},

@@ -8,7 +8,7 @@ import pytest
 from django.test import Client
 from django.urls import reverse
 
-from tests.studies.factories import start
+from tests.studies.factories import start, watched
 
 pytestmark = pytest.mark.django_db
 
@@ -36,7 +36,7 @@ def test_the_about_you_answers_draw_the_playlist_within_budget(
 def test_a_clip_page_its_media_playback_and_rating_stay_within_budget(
     clip_page, django_assert_max_num_queries
 ):
-    client, _, _, path, _, config = clip_page
+    client, _, trial, path, _, config = clip_page
     # participant, current trial with its clip, questions, progress
     with django_assert_max_num_queries(4):
         page = client.get(path)
@@ -45,6 +45,7 @@ def test_a_clip_page_its_media_playback_and_rating_stay_within_budget(
         with django_assert_max_num_queries(0):  # keyed URLs (studies/media_keys.py)
             media = client.get(config[kind])
         assert media.status_code == 200, kind
+    watched(trial)
     # participant, BEGIN, the trial found and locked with its participant, the write, COMMIT
     with django_assert_max_num_queries(5):
         played = client.post(config["played_url"], {"play_seconds": config["duration"]})

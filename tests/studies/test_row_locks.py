@@ -12,7 +12,7 @@ from django.test import Client
 
 from studies.participation import participant_current_trial, trial_play_record, trial_rate
 from tests.locks import postgres_only, rows_locked
-from tests.studies.factories import start, to_trials
+from tests.studies.factories import start, to_trials, watched
 
 pytestmark = pytest.mark.django_db(transaction=True)
 
@@ -24,7 +24,9 @@ def current(study):
     participant = start(client, study)
     to_trials(client, participant)
     participant.refresh_from_db()
-    return participant, participant_current_trial(participant)
+    trial = participant_current_trial(participant)
+    watched(trial)
+    return participant, trial
 
 
 def test_a_playback_report_locks_the_participant_and_the_trial_only(current):
