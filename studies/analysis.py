@@ -1534,6 +1534,20 @@ def attention_exclusions(
     ]
 
 
+def _merge_exclusions(
+    first: Sequence[Mapping[str, Any]], more: Sequence[Mapping[str, Any]]
+) -> list[dict[str, Any]]:
+    """Return one entry per excluded participant, the reasons of both lists joined."""
+    merged: dict[Any, dict[str, Any]] = {}
+    for entry in [*first, *more]:
+        key = _native(entry["participant"])
+        if key in merged:
+            merged[key]["reason"] += "; " + entry["reason"]
+        else:
+            merged[key] = dict(entry)
+    return list(merged.values())
+
+
 def duration_summary(minutes: npt.ArrayLike) -> dict[str, Any]:
     """Return n, median, quartiles (linear interpolation), min and max of durations in minutes."""
     values = np.asarray(minutes, dtype=np.float64).reshape(-1)
@@ -1572,16 +1586,22 @@ def study_report(
     confidence: float = CONFIDENCE,
     attention: Mapping[str, npt.ArrayLike] | None = None,
     max_attention_failures: int = 2,
+    exclusions: Sequence[Mapping[str, Any]] = (),
     paired_min_overlap: float = 1.0,
     alpha: float = 0.05,
 ) -> dict[str, Any]:
-    """Return the JSON-serialisable analysis of a Likert study (docs/study-analysis.md)."""
+    """Return the JSON-serialisable analysis of a Likert study (docs/study-analysis.md).
+
+    ``exclusions`` are participants the caller's own rules exclude ({participant, reason}, e.g.
+    the study's rule on fast plays); they are left out like those failing attention checks.
+    """
     table = _parse_ratings(ratings)
     excluded: list[dict[str, Any]] = []
     if attention is not None:
         excluded = attention_exclusions(
             attention["participant"], attention["passed"], max_failures=max_attention_failures
         )
+    excluded = _merge_exclusions(excluded, exclusions)
     out_ids = {_native(e["participant"]) for e in excluded}
     keep = np.ones(table.value.size, dtype=bool)
     if out_ids:
@@ -1622,6 +1642,7 @@ def study_report(
             ),
             "models": dict(MODELS),
             "max_attention_failures": int(max_attention_failures),
+            "other_exclusions": len(exclusions),
             "paired_min_overlap": float(paired_min_overlap),
             "alpha": float(alpha),
             "compare": list(compare_pair) if compare_pair else None,

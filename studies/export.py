@@ -2,6 +2,8 @@
 
 SRGR comes in two columns: `srgr_per_clip` (÷ the clip's mean semantic score, blank when its
 window has none) and `srgr_beat` (÷ 0.165, BEAT's constant), as the analysis shows them.
+`excluded` is 1 for a participant the study excluded (attention checks) or the study's rule on
+fast plays excludes from the analysis (`max_fast_plays`); `exclusion_reason` says which.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from typing import TextIO
 
 from studies.models import Participant, Study
 from studies.report import participant_label
-from studies.selectors import study_rating_rows
+from studies.selectors import fast_play_exclusion, study_fast_plays, study_rating_rows
 
 COLUMNS = (
     "participant",
@@ -68,8 +70,13 @@ def study_export_csv(study: Study, out: TextIO) -> int:
     writer = csv.writer(out)
     writer.writerow(COLUMNS)
     count = 0
+    fast = study_fast_plays(study)
     for row in study_rating_rows(study):
         p, t, s = row.participant, row.trial, row.stimulus
+        # Excluded in the study (attention checks), or by the analysis' rule on fast plays.
+        reasons = [p.exclusion_reason] if p.status == Participant.Status.EXCLUDED else []
+        if timing := fast_play_exclusion(study, fast.get(p.pk, 0)):
+            reasons.append(timing)
         writer.writerow(
             [
                 participant_label(p),
@@ -90,8 +97,8 @@ def study_export_csv(study: Study, out: TextIO) -> int:
                 _blank(t.expected_value),
                 "" if t.attention_passed is None else int(t.attention_passed),
                 p.status,
-                int(p.status == Participant.Status.EXCLUDED),
-                p.exclusion_reason,
+                int(bool(reasons)),
+                "; ".join(r for r in reasons if r),
                 p.attention_failures,
                 p.external_id,
                 p.external_session_id,

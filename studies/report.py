@@ -11,8 +11,10 @@ from studies import plots
 from studies.analysis import CONFIDENCE, duration_summary, study_report
 from studies.models import Participant, Stimulus, Study
 from studies.selectors import (
+    fast_play_exclusion,
     metric_number,
     study_attention_rows,
+    study_fast_plays,
     study_participant_counts,
     study_rating_rows,
 )
@@ -98,6 +100,23 @@ def study_analysis_inputs(
             attention["participant"].append(participant_label(participant))
             attention["passed"].append(passed)
     return ratings, metrics, attention
+
+
+def study_timing_exclusions(
+    study: Study, *, include_incomplete: bool = False
+) -> list[dict[str, str]]:
+    """Return the analysed participants the study's fast-play rule excludes, with the reason."""
+    if study.max_fast_plays is None:
+        return []
+    fast = study_fast_plays(study)
+    participants = study.participants.filter(
+        pk__in=fast, status__in=_statuses(include_incomplete)
+    ).order_by("pk")
+    return [
+        {"participant": participant_label(p), "reason": reason}
+        for p in participants
+        if (reason := fast_play_exclusion(study, fast[p.pk]))
+    ]
 
 
 def answer_counts(
@@ -199,6 +218,7 @@ def study_analysis(
         confidence=CONFIDENCE,
         attention=attention,
         max_attention_failures=study.max_attention_failures,
+        exclusions=study_timing_exclusions(study, include_incomplete=include_incomplete),
     )
     out = {e["participant"] for e in report["excluded"]}
     rated = set(ratings["participant"]) - out

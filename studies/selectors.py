@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from datetime import datetime
 
-from django.db.models import Count, Q, QuerySet
+from django.db.models import Count, F, Q, QuerySet
 
 from studies.models import Participant, Rating, Stimulus, Study, Trial
 from studies.participation import stimulus_load
@@ -161,6 +161,30 @@ class RatingRow:
         """Return whether the play was reported sooner after the clip page was served than the
         clip lasts (server clock): seeking or a sped-up player, allowed but flagged."""
         return trial_fast_play(self.trial, self.stimulus)
+
+
+def study_fast_plays(study: Study) -> dict[int, int]:
+    """Return, per participant id, how many of their clips were fast plays (trial_fast_play)."""
+    rows = (
+        Trial.objects.filter(
+            participant__study=study,
+            play_wall_seconds__lt=F("stimulus__end") - F("stimulus__start"),
+        )
+        .order_by()
+        .values("participant_id")
+        .annotate(n=Count("pk"))
+    )
+    return {row["participant_id"]: row["n"] for row in rows}
+
+
+def fast_play_exclusion(study: Study, fast_plays: int) -> str:
+    """Return why the study's timing rule excludes a participant with this many fast plays, or ''."""
+    limit = study.max_fast_plays
+    if limit is None or fast_plays <= limit:
+        return ""
+    return (
+        f"{fast_plays} fast plays (clips reported played sooner than they last; more than {limit})"
+    )
 
 
 def trial_fast_play(trial: Trial, stimulus: Stimulus) -> bool:

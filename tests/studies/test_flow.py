@@ -7,6 +7,7 @@ import json
 from datetime import timedelta
 
 import pytest
+from django.contrib.auth import get_user_model
 from django.test import Client
 from django.urls import reverse
 from django.utils import timezone
@@ -437,3 +438,47 @@ def test_participant_requests_are_throttled(client, study, settings):
     url = reverse("studies:resume", args=[participant.token])
     statuses = [client.get(url).status_code for _ in range(4)]
     assert statuses == [302, 302, 302, 429]
+
+
+def test_a_fast_play_rule_excludes_from_the_analysis_and_the_csv(client, label_project):
+    import csv
+    import io
+
+    from studies.export import study_export_csv
+    from studies.report import participant_label, study_analysis
+
+    study = make_study(label_project, slug="timing", max_fast_plays=1)
+    hasty, careful = Client(), Client()
+    fast_one = start(hasty, study, pid="HASTY")
+    slow_one = start(careful, study, pid="CAREFUL")
+    for browser, participant in ((hasty, fast_one), (careful, slow_one)):
+        to_trials(browser, participant)
+        _finish(browser, participant)
+    # Two of the hasty one's clips came back sooner than they last (seeking, a sped-up player):
+    # accepted by the server's check (≥ 90 % of the clip), flagged, and over the study's rule.
+    fast_trials = list(fast_one.trials.order_by("seq")[:2])
+    for trial in fast_trials:
+        Trial.objects.filter(pk=trial.pk).update(play_wall_seconds=trial.stimulus.duration * 0.95)
+    report = study_analysis(study, n_boot=0)
+    excluded = {e["participant"]: e["reason"] for e in report["excluded"]}
+    assert list(excluded) == [participant_label(fast_one)]
+    assert "2 fast plays" in excluded[participant_label(fast_one)]
+    assert report["counts"]["participants"] == 1
+    out = io.StringIO()
+    study_export_csv(study, out)
+    rows = list(csv.DictReader(io.StringIO(out.getvalue())))
+    by_participant = {r["participant"]: r for r in rows}
+    hasty_row = by_participant[participant_label(fast_one)]
+    assert hasty_row["excluded"] == "1" and "fast plays" in hasty_row["exclusion_reason"]
+    assert by_participant[participant_label(slow_one)]["excluded"] == "0"
+    assert (
+        sum(int(r["fast_play"]) for r in rows if r["participant"] == hasty_row["participant"]) >= 2
+    )
+    staff = Client()
+    staff.force_login(get_user_model().objects.create_user("boss", is_staff=True))
+    page = staff.get(reverse("studies:analysis", args=[study.slug])).content.decode()
+    assert "more than 1 fast play" in page and "2 fast plays" in page
+    # Without the rule, nobody is left out.
+    Study.objects.filter(pk=study.pk).update(max_fast_plays=None)
+    study.refresh_from_db()
+    assert study_analysis(study, n_boot=0)["excluded"] == []
