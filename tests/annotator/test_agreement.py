@@ -10,6 +10,7 @@ import pytest
 
 from annotator.agreement import (
     Measure,
+    StackedStats,
     bootstrap_takes,
     cohen_kappa,
     coincidence_matrix,
@@ -162,7 +163,7 @@ def test_confusion_and_per_class_by_hand():
     assert by_class[2].percent.value == 1.0 and by_class[2].specific.value == 1.0
 
 
-def test_rater_against_the_majority_of_the_others_by_hand():
+def test_rater_against_the_unique_plurality_of_the_others_by_hand():
     labels = np.array(
         [
             [0, 1, 1, 2, 2],
@@ -171,10 +172,18 @@ def test_rater_against_the_majority_of_the_others_by_hand():
         ]
     )
     first, second, _ = rater_agreement(labels)
-    # Rater 0: others' majority 0, 1, 2, (2 vs 0 tie → left out), 2 → agrees 3 of 4.
+    # Rater 0: others' most common label 0, 1, 2, (2 vs 0 tie → left out), 2 → agrees 3 of 4.
     assert first.percent == Measure(0.75, "", 4)
     # Rater 1: others 0, 1, (1 vs 2 tie), (2 vs 0 tie) → agrees 2 of 2.
     assert second.percent == Measure(1.0, "", 2) and second.kappa.value == pytest.approx(1.0)
+
+
+def test_the_others_consensus_is_a_plurality_not_a_strict_majority():
+    # Rater 0 against four others: frame 0 the others say 1, 1, 2, 3 (label 1 has two of four
+    # votes, not more than half, and still counts); frame 1 they tie 1, 1, 2, 2 (left out).
+    labels = np.array([[1, 1], [1, 1], [1, 1], [2, 2], [3, 2]])
+    first = rater_agreement(labels)[0]
+    assert first.percent == Measure(1.0, "", 1)
 
 
 # --- degenerate inputs: a value or None with a reason, never an exception -----------------------
@@ -351,7 +360,42 @@ def test_pooled_stats_equal_stats_of_the_concatenated_takes():
         pytest.approx(krippendorff_alpha(together).value, abs=1e-12)
     )
     np.testing.assert_array_equal(confusion_matrix(pooled), confusion_matrix(together))
+    # Each rater against the others' plurality follows the rater across takes (and orders).
+    by_rater = {row.rater: row for row in rater_agreement(pooled)}
+    for row in rater_agreement(together):
+        assert by_rater[row.rater] == row
     assert (takes[0] + takes[1]).raters == ("ana", "bo", "cy")
+
+
+def test_a_weighted_stack_pools_like_the_takes_repeated():
+    rng = np.random.default_rng(11)
+    takes = [
+        nominal_stats(random_labels(rng, len(raters), 60, 3, missing=0.2), n_classes=3, raters=r)
+        for raters in (["ana", "bo"], ["bo", "cy", "ana"], ["cy", "bo"])
+        for r in [raters]
+    ]
+    stacked = StackedStats.build(takes)
+    weights = np.array([2, 0, 1])
+    got = stacked.pool(weights)
+    want = pool([takes[0], takes[0], takes[2]])
+    order = [got.raters.index(rater) for rater in want.raters]
+    np.testing.assert_array_equal(got.pair_confusion[np.ix_(order, order)], want.pair_confusion)
+    np.testing.assert_array_equal(got.consensus_confusion[order], want.consensus_confusion)
+    np.testing.assert_allclose(got.coincidences, want.coincidences, atol=1e-12)
+    for name in ("label_counts", "fleiss_category_totals"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert (got.frames, got.fleiss_units) == (want.frames, want.fleiss_units)
+    assert got.fleiss_agreement_sum == pytest.approx(want.fleiss_agreement_sum)
+    assert krippendorff_alpha(got) == krippendorff_alpha(want)
+    assert cohen_kappa(got).mean.value == pytest.approx(cohen_kappa(want).mean.value)
+    # A rater of no weighted take is kept, with nothing to agree on.
+    only_last = stacked.pool(np.array([0, 0, 1]))
+    assert only_last.raters == ("ana", "bo", "cy")
+    ana = rater_agreement(only_last)[0]
+    assert ana.rater == "ana" and not ana.kappa.defined and ana.percent.n == 0
+    assert cohen_kappa(only_last).mean.value == pytest.approx(cohen_kappa(takes[2]).mean.value)
+    with pytest.raises(ValueError, match="non-negative integer"):
+        stacked.pool([1.5, 0, 1])
 
 
 def test_pooled_fleiss_with_the_same_raters_is_fleiss_of_the_concatenation():
