@@ -19,6 +19,7 @@ from annotator.models import AnnotationProject, Take, TakeFile
 from annotator.project_agreement import project_agreement_report
 from annotator.ratings import project_ratings
 from annotator.take_sources import file_sha256
+from config.spreadsheet import csv_writer, spreadsheet_text
 from core_model.formats import SEM_LEVEL_LABELS, EmoRow, SemRow, write_emo, write_sem
 
 MANIFEST_FORMAT = "gesturelab-labels/1"
@@ -85,7 +86,7 @@ GESTURE_COLUMNS = tuple(field.name for field in fields(GestureRow))
 def write_gestures(path: Path, rows: list[GestureRow]) -> None:
     """Write consensus gesture rows as CSV with a header (times in ms, scores with 4 decimals)."""
     with open(path, "w", encoding="utf-8", newline="") as handle:
-        writer = csv.writer(handle, lineterminator="\n")
+        writer = csv_writer(handle, lineterminator="\n")
         writer.writerow(GESTURE_COLUMNS)
         for row in rows:
             values = astuple(row)
@@ -108,9 +109,9 @@ def read_gestures(path: Path) -> list[GestureRow]:
                 first_frame=int(line["first_frame"]),
                 last_frame=int(line["last_frame"]),
                 level=int(line["level"]),
-                label=line["label"],
+                label=spreadsheet_text(line["label"]),
                 mean_score=float(line["mean_score"]),
-                keywords=line["keywords"],
+                keywords=spreadsheet_text(line["keywords"]),
                 raters=int(line["raters"]),
                 take_raters=int(line["take_raters"]),
             )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import shutil
 import tempfile
 import uuid
@@ -50,6 +49,7 @@ from annotator.services import (
     project_get_or_create,
 )
 from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
+from config.spreadsheet import csv_writer
 from config.worker_recovery import execution_is_stale
 
 _DOWNLOADABLE = {choice for choice, _ in TakeFile.Kind.choices}
@@ -275,7 +275,7 @@ def raters_invite_view(request: HttpRequest, slug: str) -> HttpResponse:
         else:
             response = HttpResponse(content_type="text/csv")
             response["Content-Disposition"] = f'attachment; filename="{slug}-raters.csv"'
-            writer = csv.writer(response)
+            writer = csv_writer(response)
             writer.writerow(["username", "password", "login_url"])
             login_url = request.build_absolute_uri(reverse("login"))
             for username, password in created:

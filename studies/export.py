@@ -8,9 +8,9 @@ fast plays excludes from the analysis (`max_fast_plays`); `exclusion_reason` say
 
 from __future__ import annotations
 
-import csv
 from typing import TextIO
 
+from config.spreadsheet import csv_writer
 from studies.models import Participant, Study
 from studies.report import participant_label
 from studies.selectors import fast_play_exclusion, study_fast_plays, study_rating_rows
@@ -67,7 +67,7 @@ def _blank(value) -> object:
 
 def study_export_csv(study: Study, out: TextIO) -> int:
     """Write the study's ratings (attention clips flagged) as CSV to out; return the row count."""
-    writer = csv.writer(out)
+    writer = csv_writer(out)
     writer.writerow(COLUMNS)
     count = 0
     fast = study_fast_plays(study)

@@ -228,10 +228,13 @@ def test_gesture_rows_write_and_read_back_exactly(tmp_path):
     rows = [
         GestureRow(0.0, 1.033, 0, 15, 5, "05_iconic_l", 0.4567, 'big, "small"', 2, 3),
         GestureRow(1.1, 2.0, 16, 29, 10, "10_metaphoric_h", 1.0, "", 3, 3),
+        # A transcript word a spreadsheet would run: quoted in the file, read back as it was.
+        GestureRow(2.1, 2.5, 31, 37, 3, "03_deictic_m", 0.3, "=cmd|'/C calc'!A0 go", 2, 3),
     ]
     path = tmp_path / "g.csv"
     write_gestures(path, rows)
     assert read_gestures(path) == rows
+    assert ",'=cmd|" in path.read_text()
     assert path.read_text().splitlines()[0] == (
         "start,end,first_frame,last_frame,level,label,mean_score,keywords,raters,take_raters"
     )

@@ -148,3 +148,15 @@ def test_a_first_visit_that_loses_the_race_joins_the_winners_account(demo_dir, m
     assert again.pk == winner.pk
     assert len(calls) == 2
     assert RaterProfile.objects.filter(external_id="p9").count() == 1
+
+
+def test_invited_usernames_cannot_run_as_formulas_in_the_password_csv(demo_dir, client):
+    project = make_project(demo_dir)
+    client.force_login(make_rater("boss", staff=True))
+    response = client.post(
+        reverse("annotator:raters_invite", args=[project.slug]),
+        {"csv_text": "@evil,a@example.org\n-ann\n"},
+    )
+    rows = list(csv.DictReader(io.StringIO(response.content.decode())))
+    assert [r["username"] for r in rows] == ["'@evil", "'-ann"]
+    assert get_user_model().objects.filter(username="@evil").exists()

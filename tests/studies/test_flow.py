@@ -482,3 +482,32 @@ def test_a_fast_play_rule_excludes_from_the_analysis_and_the_csv(client, label_p
     Study.objects.filter(pk=study.pk).update(max_fast_plays=None)
     study.refresh_from_db()
     assert study_analysis(study, n_boot=0)["excluded"] == []
+
+
+def test_participant_typed_fields_cannot_run_as_formulas_in_the_csv(label_project):
+    import csv
+    import io
+
+    from studies.export import study_export_csv
+
+    study = make_study(label_project, slug="inject")
+    browser = Client()
+    pid = '=HYPERLINK("https://evil.example","x")'
+    participant = start(browser, study, pid=pid, SESSION_ID="@SUM(1)")
+    t = participant.token
+    browser.post(reverse("studies:consent", args=[t]), {"consent": "yes"})
+    browser.post(reverse("studies:instructions", args=[t]))
+    browser.post(
+        reverse("studies:demographics", args=[t]),
+        {"age_range": "25-34", "gender": "woman", "first_language": "+cmd|' /C calc'!A0"},
+    )
+    _finish(browser, participant)
+    out = io.StringIO()
+    study_export_csv(study, out)
+    rows = list(csv.DictReader(io.StringIO(out.getvalue())))
+    assert rows
+    for row in rows:
+        assert row["external_id"] == "'" + pid
+        assert row["external_session_id"] == "'@SUM(1)"
+        assert row["first_language"] == "'+cmd|' /C calc'!A0"
+        assert not any(cell.startswith(("=", "+", "@", "\t", "\r")) for cell in row.values())
