@@ -242,11 +242,11 @@ def _as_path_segment(value) -> str:
 
 
 @st.composite
-def segment_like(draw, fields: list[str], world: dict, version: int) -> dict:
-    """A valid body for the endpoint's schema, then up to three hostile edits of it."""
+def valid_body(draw, world: dict, version: int) -> dict:
+    """Every field a body of the API may have, each with a valid value."""
     duration = world["assignment"].take.duration
     start = draw(st.floats(0, duration - 0.01))
-    valid = {
+    return {
         # The current version of the segment in the URL (0: a new one), sometimes a stale one.
         "base_version": draw(st.sampled_from([version, version, 0, 1, 2])),
         "start": start,
@@ -258,6 +258,14 @@ def segment_like(draw, fields: list[str], world: dict, version: int) -> dict:
         "keywords": draw(st.lists(st.integers(0, world["n_words"] - 1), max_size=3)),
         "active_seconds": draw(st.floats(0, 3600)),
     }
+
+
+@st.composite
+def segment_like(draw, fields: list[str], world: dict, version: int) -> dict:
+    """A valid body for the endpoint's schema, then up to three hostile edits of it."""
+    duration = world["assignment"].take.duration
+    valid = draw(valid_body(world, version))
+    start = valid["start"]
     # Wrong in the way a buggy client is: times reversed or past the take, unknown words, ...
     wrong = {
         "base_version": st.sampled_from([-1, 10**6, 2**63]),
@@ -435,12 +443,9 @@ def test_a_number_or_flag_of_the_wrong_json_type_is_always_refused(world, method
         "{segment_id}", str(uuid.uuid4())
     )
     typed = _typed_fields(method, path)
-    body = data.draw(
-        segment_like(sorted(_body_fields(method, path)), world, 0).filter(
-            lambda b: all(name in b for name in typed)
-        ),
-        label="body",
-    )
+    valid = data.draw(valid_body(world, 0), label="valid body")
+    body = {name: valid[name] for name in _body_fields(method, path)}
+
     name = data.draw(st.sampled_from(sorted(typed)), label="field")
     body[name] = data.draw(_mistyped(typed[name], body[name]), label="mistyped")
 
