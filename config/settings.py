@@ -76,11 +76,13 @@ MIDDLEWARE = [
     "django.contrib.messages.middleware.MessageMiddleware",
     "django.middleware.clickjacking.XFrameOptionsMiddleware",
     "csp.middleware.CSPMiddleware",
+    "config.error_pages.ParticipantErrorPagesMiddleware",
     "config.envelope.ApiEnvelopeMiddleware",
     "config.busy.DatabaseBusyMiddleware",
 ]
 
 ROOT_URLCONF = "config.urls"
+CSRF_FAILURE_VIEW = "config.error_pages.csrf_failure"
 
 TEMPLATES = [
     {
@@ -92,6 +94,7 @@ TEMPLATES = [
                 "django.template.context_processors.request",
                 "django.contrib.auth.context_processors.auth",
                 "django.contrib.messages.context_processors.messages",
+                "config.error_pages.debug_mode",
             ],
         },
     },
@@ -206,7 +209,8 @@ GESTURELAB_STUDY_THROTTLE = {
     if value
 }
 
-# Failed log-ins allowed per 15 minutes, per username and per client address (config/login.py).
+# Failed log-ins allowed per 15 minutes: per username from one client address, and per client
+# address over all usernames (config/login.py).
 GESTURELAB_LOGIN_THROTTLE = {
     kind: int(value)
     for kind, value in (

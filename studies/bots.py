@@ -5,18 +5,23 @@ demographics, and for every clip loads the page, posts the play event and rates 
 ratings come from a hidden quality per stimulus kind (or per method label) plus a per-bot bias
 and noise; it fails attention clips at a given rate. The bot reads its trial's stimulus from the
 database the way oTree's bots read their player (to know what it "sees"); every write goes
-through HTTP.
+through HTTP but one: a bot "watches" a clip instantly, so it moves the clip's first showing back
+by the clip's length before reporting the play (the server refuses plays reported sooner).
 """
 
 from __future__ import annotations
 
+import html
 import random
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from datetime import timedelta
 
 from django.conf import settings
 from django.test import Client
 from django.urls import reverse
+from django.utils import timezone
 
 from studies.models import Participant, Study, Trial
 from studies.participation import trial_questions
@@ -31,6 +36,7 @@ DEFAULT_QUALITY = {
     "noisy": 0.3,
     "mean_pose": 0.1,
 }
+_FINISH_LINK = re.compile(r'href="([^"]*)" id="finish-link"')
 # The most requests one bot makes before it gives up (a flow that never ends is a bug).
 _MAX_STEPS = 2000
 
@@ -148,6 +154,7 @@ class Bot:
                 trial = Trial.objects.select_related("stimulus", "participant__study").get(
                     participant=participant, seq=seq
                 )
+                _watch_instantly(trial)
                 self._post(
                     reverse("studies:trial_played", args=[token, seq]),
                     {"play_seconds": f"{trial.stimulus.duration:.3f}"},
@@ -160,6 +167,10 @@ class Bot:
                 result.ratings += len(answers)
                 response = self._post(url, answers)
             else:
+                # The end page's button to the study's redirect (e.g. Prolific's completion URL).
+                finish = _FINISH_LINK.search(response.content.decode())
+                if finish:
+                    result.finish = html.unescape(finish.group(1))
                 break
             if response.status_code != 302:
                 raise BotError(f"{url}: the page did not move on ({response.status_code})")
@@ -171,6 +182,14 @@ class Bot:
         result.participant = participant
         result.status = participant.status
         return result
+
+
+def _watch_instantly(trial: Trial) -> None:
+    """Move the clip page's first showing back by the clip's length: a bot watches in no time,
+    and the server's clock check (a clip cannot be reported played before it could have played)
+    would refuse it. The only write a bot makes outside HTTP."""
+    shown = timezone.now() - timedelta(seconds=trial.stimulus.duration + 1)
+    Trial.objects.filter(pk=trial.pk).update(shown_at=shown)
 
 
 def participants_simulate(

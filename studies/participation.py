@@ -24,6 +24,12 @@ from studies.playlists import Candidate, attention_positions, playlist_build
 
 # A clip counts as played through when the browser played this share of it.
 PLAYED_FRACTION = 0.9
+# A browser's played ranges can overlap the end by a few frames; a report beyond this is forged.
+PLAYED_BEYOND_FRACTION = 1.05
+PLAYED_BEYOND_S = 0.5
+# How much sooner than PLAYED_FRACTION of the clip's length (by the server's clock, from the clip
+# page's first serving) a play report may come: the page and the report travel in opposite ways.
+PLAY_CLOCK_SLACK_S = 0.5
 
 
 class StudyNotOpen(Exception):
@@ -344,18 +350,42 @@ def trial_play_record(*, participant: Participant, seq: int, play_seconds: float
         if participant.stage != Participant.Stage.TRIALS or trial.rated_at is not None:
             raise RatingRefused("this clip is no longer open", code="closed")
         duration = trial.stimulus.duration
-        if not math.isfinite(play_seconds) or play_seconds < PLAYED_FRACTION * duration:
+        if not math.isfinite(play_seconds) or play_seconds < 0:
+            raise ValueError(f"play_seconds must be a finite number ≥ 0, got {play_seconds!r}")
+        if play_seconds < PLAYED_FRACTION * duration:
             raise RatingRefused(
                 "the clip has not been played to the end",
                 code="not_played",
                 details={"play_seconds": play_seconds, "clip_seconds": duration},
             )
+        if play_seconds > duration * PLAYED_BEYOND_FRACTION + PLAYED_BEYOND_S:
+            raise RatingRefused(
+                f"{play_seconds:.1f} s of playing is more than the clip holds ({duration:.1f} s)",
+                code="implausible_play",
+                details={"play_seconds": play_seconds, "clip_seconds": duration},
+            )
+        # The browser's word is checked against the server's clock: the clip page was first
+        # served at shown_at, so the clip cannot have played through before shown_at + its length.
+        since_shown = None if trial.shown_at is None else (now - trial.shown_at).total_seconds()
+        if since_shown is None or since_shown < PLAYED_FRACTION * duration - PLAY_CLOCK_SLACK_S:
+            served = (
+                "its page was never served"
+                if since_shown is None
+                else f"its page was served {since_shown:.1f} s ago"
+            )
+            raise RatingRefused(
+                f"the clip cannot have played to the end yet: it lasts {duration:.1f} s and {served}",
+                code="too_soon",
+                details={
+                    "clip_seconds": duration,
+                    "seconds_since_shown": None if since_shown is None else round(since_shown, 3),
+                },
+            )
         trial.play_count += 1
         if trial.played_at is None:
             trial.played_at = now
             trial.play_seconds = float(play_seconds)
-            shown = trial.shown_at or now
-            trial.play_wall_seconds = (now - shown).total_seconds()
+            trial.play_wall_seconds = since_shown
         trial.save(update_fields=["play_count", "played_at", "play_seconds", "play_wall_seconds"])
         if fields := _lease_extend(participant, now):
             participant.save(update_fields=fields)

@@ -242,11 +242,11 @@ def _as_path_segment(value) -> str:
 
 
 @st.composite
-def segment_like(draw, fields: list[str], world: dict, version: int) -> dict:
-    """A valid body for the endpoint's schema, then up to three hostile edits of it."""
+def valid_body(draw, world: dict, version: int) -> dict:
+    """Every field a body of the API may have, each with a valid value."""
     duration = world["assignment"].take.duration
     start = draw(st.floats(0, duration - 0.01))
-    valid = {
+    return {
         # The current version of the segment in the URL (0: a new one), sometimes a stale one.
         "base_version": draw(st.sampled_from([version, version, 0, 1, 2])),
         "start": start,
@@ -258,6 +258,14 @@ def segment_like(draw, fields: list[str], world: dict, version: int) -> dict:
         "keywords": draw(st.lists(st.integers(0, world["n_words"] - 1), max_size=3)),
         "active_seconds": draw(st.floats(0, 3600)),
     }
+
+
+@st.composite
+def segment_like(draw, fields: list[str], world: dict, version: int) -> dict:
+    """A valid body for the endpoint's schema, then up to three hostile edits of it."""
+    duration = world["assignment"].take.duration
+    valid = draw(valid_body(world, version))
+    start = valid["start"]
     # Wrong in the way a buggy client is: times reversed or past the take, unknown words, ...
     wrong = {
         "base_version": st.sampled_from([-1, 10**6, 2**63]),
@@ -396,3 +404,56 @@ def test_hostile_requests_never_fail_the_server_nor_write_when_refused(world, me
     else:
         event(f"HTTP {response.status_code}")
     assert not connection.needs_rollback
+
+
+def _typed_fields(method: str, path: str) -> dict[str, str]:
+    """The body's number, integer and boolean fields, by JSON type (nullable ones included)."""
+    body = _operation(method, path).get("requestBody")
+    if not body:
+        return {}
+    schema = _resolve(body["content"]["application/json"]["schema"])
+    typed = {}
+    for name, prop in schema.get("properties", {}).items():
+        types = {p.get("type") for p in prop.get("anyOf", [prop])} - {"null", None}
+        if len(types) == 1 and (kind := types.pop()) in ("number", "integer", "boolean"):
+            typed[name] = kind
+    return typed
+
+
+TYPED_OPERATIONS = [(m, p) for m, p in OPERATIONS if _typed_fields(m, p)]
+
+
+def _mistyped(kind: str, valid):
+    """Values a lenient parser would coerce into a valid `kind`: a client bug, not a value."""
+    if kind == "boolean":
+        return st.sampled_from(["true", "false", 1, 0, "1"])
+    as_text = st.just(str(valid)) | st.sampled_from(["3", "5.0", "0"])
+    wrong = as_text | st.booleans()
+    return wrong | st.just(float(valid)) if kind == "integer" and valid is not None else wrong
+
+
+@pytest.mark.parametrize(
+    ("method", "path"), TYPED_OPERATIONS, ids=[f"{m} {p}" for m, p in TYPED_OPERATIONS]
+)
+@FUZZ
+@given(data=st.data())
+def test_a_number_or_flag_of_the_wrong_json_type_is_always_refused(world, method, path, data):
+    assert ("PUT", "/api/assignments/{assignment_id}/segments/{segment_id}") in TYPED_OPERATIONS
+    url = path.replace("{assignment_id}", str(world["assignment"].pk)).replace(
+        "{segment_id}", str(uuid.uuid4())
+    )
+    typed = _typed_fields(method, path)
+    valid = data.draw(valid_body(world, 0), label="valid body")
+    body = {name: valid[name] for name in _body_fields(method, path)}
+
+    name = data.draw(st.sampled_from(sorted(typed)), label="field")
+    body[name] = data.draw(_mistyped(typed[name], body[name]), label="mistyped")
+
+    before = snapshot()
+    response = world["client"].generic(
+        method, url, data=_dumps(body), content_type="application/json"
+    )
+
+    assert response.status_code == 422, (name, body[name], response.content[:300])
+    assert response.json()["error"]["code"] == "validation"
+    assert snapshot() == before

@@ -3,9 +3,11 @@ duplicates, attention exclusion, completion code or redirect, page times, thrott
 
 from __future__ import annotations
 
+import json
 from datetime import timedelta
 
 import pytest
+from django.contrib.auth import get_user_model
 from django.test import Client
 from django.urls import reverse
 from django.utils import timezone
@@ -13,7 +15,7 @@ from django.utils import timezone
 from studies import participation
 from studies.models import Participant, Rating, Study, Trial
 from studies.participation import DuplicateParticipant, participant_start, stimulus_load
-from tests.studies.factories import make_study, play_and_rate, start, to_trials
+from tests.studies.factories import make_study, play_and_rate, start, to_trials, watched
 
 pytestmark = pytest.mark.django_db
 
@@ -103,6 +105,20 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     short = client.post(played, {"play_seconds": 0.5})
     assert short.status_code == 409 and short.json()["error"]["code"] == "not_played"
     assert client.post(played, {"play_seconds": "x"}).json()["error"]["code"] == "invalid"
+    for forged in ("nan", "inf", "-inf", "-1"):
+        answer = client.post(played, {"play_seconds": forged})
+        assert answer.status_code == 400 and answer.json()["error"]["code"] == "invalid"
+    # Non-finite numbers never reach a reply: every answer is strict JSON.
+    too_long = client.post(played, {"play_seconds": trial.stimulus.duration * 3})
+    assert too_long.status_code == 409
+    body = json.loads(too_long.content, parse_constant=_refuse_constant)
+    assert body["error"]["code"] == "implausible_play"
+    assert not Trial.objects.get(pk=trial.pk).played_at
+    # The browser's word is checked against the server's clock: the page was served just now.
+    too_soon = client.post(played, {"play_seconds": 2.0})
+    assert too_soon.status_code == 409 and too_soon.json()["error"]["code"] == "too_soon"
+    assert too_soon.json()["error"]["details"]["seconds_since_shown"] < 2.0
+    watched(trial)
     ok = client.post(played, {"play_seconds": 2.0})
     assert ok.status_code == 200 and ok.json()["played"] is True
     # Once played, the page unlocks the answers (also after a reload) and the rating counts.
@@ -120,6 +136,10 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     # A double submit changes nothing.
     assert client.post(url, {"q_quality": 1}).status_code == 302
     assert Rating.objects.get().value == 4
+
+
+def _refuse_constant(name: str):
+    raise AssertionError(f"{name} is not JSON")
 
 
 def test_a_reload_resumes_at_the_current_clip(study):
@@ -147,6 +167,8 @@ def test_a_later_or_unknown_clip_takes_no_rating_and_leads_back_to_the_current_o
     here = reverse("studies:trial", args=[token, first.seq])
     ahead = reverse("studies:trial", args=[token, later.seq])
     # Even with the later clip played, its rating waits until the current one is rated.
+    client.get(ahead)
+    watched(later)
     played = client.post(
         reverse("studies:trial_played", args=[token, later.seq]),
         {"play_seconds": later.stimulus.duration},
@@ -176,6 +198,41 @@ def test_duplicate_prolific_ids_are_refused(study):
     assert anonymous.get(link)["Location"] == anonymous.get(link)["Location"]
     Client().get(reverse("studies:start", args=[study.slug]))
     assert Participant.objects.filter(study=study, external_id="").count() == 2
+
+
+def test_the_same_person_in_a_second_browser_resumes_and_a_finished_one_sees_the_end(study):
+    first = Client()
+    participant = start(first, study, pid="P2", SESSION_ID="sess-77")
+    to_trials(first, participant)
+    play_and_rate(first, participant)
+    link = reverse("studies:start", args=[study.slug])
+    # The platform sends the participant id with the same session id: a resume link, not a wall.
+    phone = Client()
+    page = phone.get(link, {"PROLIFIC_PID": "P2", "STUDY_ID": "ST", "SESSION_ID": "sess-77"})
+    assert page.status_code == 409
+    resume = reverse("studies:resume", args=[participant.token])
+    assert f'href="{resume}"' in page.content.decode()
+    assert b"You have rated 1 of" in page.content
+    assert phone.get(resume)["Location"].startswith(f"/s/{participant.token}/clip/")
+    # The id alone (or a wrong session id) is not enough to take over someone's session.
+    for query in ({"PROLIFIC_PID": "P2"}, {"PROLIFIC_PID": "P2", "SESSION_ID": "guess"}):
+        refused = Client().get(link, query)
+        assert refused.status_code == 409 and b"already taken part" in refused.content
+        assert participant.token.encode() not in refused.content
+    # Once finished, the second browser lands on the end page with the code.
+    _finish(first, participant)
+    again = Client().get(link, {"PROLIFIC_PID": "P2", "SESSION_ID": "sess-77"}, follow=True)
+    assert again.status_code == 200
+    assert study.completion_code.encode() in again.content
+
+
+def test_an_excluded_prolific_participant_is_told_to_return_the_study(client, study):
+    participant = start(client, study, pid="P3")
+    to_trials(client, participant)
+    _finish(client, participant, fail_attention=2)
+    page = client.get(reverse("studies:done", args=[participant.token]))
+    assert page.status_code == 200
+    assert b'id="return-advice"' in page.content and b"Return submission" in page.content
 
 
 def test_a_start_that_slips_past_the_duplicate_check_is_still_refused(study, monkeypatch):
@@ -242,8 +299,14 @@ def test_completion_redirects_with_the_code(client, label_project):
     to_trials(client, participant)
     _finish(client, participant)
     response = client.get(reverse("studies:done", args=[participant.token]))
-    assert response.status_code == 302
-    assert response["Location"] == "https://app.prolific.com/submissions/complete?cc=C0DE42"
+    # The end page offers the redirect (and forwards by itself), with the code in view.
+    assert response.status_code == 200
+    url = "https://app.prolific.com/submissions/complete?cc=C0DE42"
+    page = response.content.decode()
+    assert f'href="{url}" id="finish-link"' in page
+    assert "Return to Prolific to confirm your completion" in page
+    assert f'<meta http-equiv="refresh" content="3; url={url}">' in page
+    assert "C0DE42" in page
 
 
 def test_two_failed_attention_checks_exclude_politely(client, study):
@@ -375,3 +438,76 @@ def test_participant_requests_are_throttled(client, study, settings):
     url = reverse("studies:resume", args=[participant.token])
     statuses = [client.get(url).status_code for _ in range(4)]
     assert statuses == [302, 302, 302, 429]
+
+
+def test_a_fast_play_rule_excludes_from_the_analysis_and_the_csv(client, label_project):
+    import csv
+    import io
+
+    from studies.export import study_export_csv
+    from studies.report import participant_label, study_analysis
+
+    study = make_study(label_project, slug="timing", max_fast_plays=1)
+    hasty, careful = Client(), Client()
+    fast_one = start(hasty, study, pid="HASTY")
+    slow_one = start(careful, study, pid="CAREFUL")
+    for browser, participant in ((hasty, fast_one), (careful, slow_one)):
+        to_trials(browser, participant)
+        _finish(browser, participant)
+    # Two of the hasty one's clips came back sooner than they last (seeking, a sped-up player):
+    # accepted by the server's check (≥ 90 % of the clip), flagged, and over the study's rule.
+    fast_trials = list(fast_one.trials.order_by("seq")[:2])
+    for trial in fast_trials:
+        Trial.objects.filter(pk=trial.pk).update(play_wall_seconds=trial.stimulus.duration * 0.95)
+    report = study_analysis(study, n_boot=0)
+    excluded = {e["participant"]: e["reason"] for e in report["excluded"]}
+    assert list(excluded) == [participant_label(fast_one)]
+    assert "2 fast plays" in excluded[participant_label(fast_one)]
+    assert report["counts"]["participants"] == 1
+    out = io.StringIO()
+    study_export_csv(study, out)
+    rows = list(csv.DictReader(io.StringIO(out.getvalue())))
+    by_participant = {r["participant"]: r for r in rows}
+    hasty_row = by_participant[participant_label(fast_one)]
+    assert hasty_row["excluded"] == "1" and "fast plays" in hasty_row["exclusion_reason"]
+    assert by_participant[participant_label(slow_one)]["excluded"] == "0"
+    assert (
+        sum(int(r["fast_play"]) for r in rows if r["participant"] == hasty_row["participant"]) >= 2
+    )
+    staff = Client()
+    staff.force_login(get_user_model().objects.create_user("boss", is_staff=True))
+    page = staff.get(reverse("studies:analysis", args=[study.slug])).content.decode()
+    assert "more than 1 fast play" in page and "2 fast plays" in page
+    # Without the rule, nobody is left out.
+    Study.objects.filter(pk=study.pk).update(max_fast_plays=None)
+    study.refresh_from_db()
+    assert study_analysis(study, n_boot=0)["excluded"] == []
+
+
+def test_participant_typed_fields_cannot_run_as_formulas_in_the_csv(label_project):
+    import csv
+    import io
+
+    from studies.export import study_export_csv
+
+    study = make_study(label_project, slug="inject")
+    browser = Client()
+    pid = '=HYPERLINK("https://evil.example","x")'
+    participant = start(browser, study, pid=pid, SESSION_ID="@SUM(1)")
+    t = participant.token
+    browser.post(reverse("studies:consent", args=[t]), {"consent": "yes"})
+    browser.post(reverse("studies:instructions", args=[t]))
+    browser.post(
+        reverse("studies:demographics", args=[t]),
+        {"age_range": "25-34", "gender": "woman", "first_language": "+cmd|' /C calc'!A0"},
+    )
+    _finish(browser, participant)
+    out = io.StringIO()
+    study_export_csv(study, out)
+    rows = list(csv.DictReader(io.StringIO(out.getvalue())))
+    assert rows
+    for row in rows:
+        assert row["external_id"] == "'" + pid
+        assert row["external_session_id"] == "'@SUM(1)"
+        assert row["first_language"] == "'+cmd|' /C calc'!A0"
+        assert not any(cell.startswith(("=", "+", "@", "\t", "\r")) for cell in row.values())
