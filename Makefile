@@ -55,6 +55,7 @@ bench: deps
 lint: test-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/lint-imports
 
 format: test-deps
 	$(VENV)/bin/ruff format .

@@ -32,8 +32,8 @@ from annotator.segments import (
     segment_delete,
     segment_put,
 )
-from config.busy import busy_response, database_busy
-from config.envelope import error_body
+from common.busy import busy_response, database_busy
+from common.envelope import error_body
 from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS
 
 api = NinjaAPI(

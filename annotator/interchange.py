@@ -6,7 +6,6 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from annotator import fusion
 from annotator.label_import import (
     LabelImportError,
     TakeLabels,
@@ -17,6 +16,7 @@ from annotator.models import AnnotationProject, Assignment, Take
 from annotator.ratings import project_ratings
 from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS, EmoRow, SemRow
 from core_model.formats.textgrid import normalize_word
+from core_model.labels import fusion
 
 VIA_FORMAT_VERSION = "3.1.1"
 VIA_TEMPORAL_SEGMENT = "FILE1_Z2_XY0"

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 from django.utils import timezone
 
-from annotator import fusion
 from annotator.models import AnnotationProject, Take, TakeFile
 from annotator.project_agreement import project_agreement_report
 from annotator.ratings import project_ratings
 from annotator.take_sources import file_sha256
-from config.spreadsheet import csv_writer, spreadsheet_text
+from common.spreadsheet import csv_writer, spreadsheet_text
 from core_model.formats import SEM_LEVEL_LABELS, EmoRow, SemRow, write_emo, write_sem
+from core_model.labels import fusion
 
 MANIFEST_FORMAT = "gesturelab-labels/1"
 # Scores are written with 4 decimals; the .npy holds exactly the written values (as float32).

@@ -8,10 +8,7 @@ from django.db.models import Q
 from django.utils import timezone
 
 from annotator.models import Assignment
-
-# A lease extended less than this long ago is not written again: a rater autosaves every few
-# seconds, and renewing on each write was one UPDATE in ten of the autosave's statements.
-LEASE_RENEWAL_STEP = timedelta(minutes=1)
+from common.leases import lease_renewal_due
 
 
 class LeaseLost(Exception):
@@ -65,13 +62,6 @@ def assignment_lease_check(*, assignment: Assignment) -> None:
             "this take was handed to other raters after your lease expired; "
             "your segments are kept — ask the project's researcher to reassign it"
         )
-
-
-def lease_renewal_due(*, leased_until: datetime | None, minutes: float, now: datetime) -> bool:
-    """Return True unless a lease of `minutes` was extended within the last LEASE_RENEWAL_STEP."""
-    if leased_until is None:
-        return True
-    return leased_until < now + timedelta(minutes=minutes) - LEASE_RENEWAL_STEP
 
 
 def assignment_lease_renew(*, assignment: Assignment, active_seconds: float = 0.0) -> Assignment:

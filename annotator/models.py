@@ -10,7 +10,7 @@ from django.core.validators import MaxValueValidator, MinValueValidator
 from django.db import models
 from django.db.models import Q
 
-from config.worker_recovery import WorkerExecution
+from common.worker_recovery import WorkerExecution
 
 
 def take_upload_path(instance: TakeFile, filename: str) -> str:

@@ -14,11 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 from django.core.cache import caches
 
-from annotator import agreement, fusion, selectors
+from annotator import selectors
 from annotator.models import AnnotationProject, Assignment, ProjectTake, Qualification
 from annotator.qualification import QUALIFICATION_FPS, gold_agreement, gold_score
 from annotator.ratings import TakeRatings, project_ratings
 from core_model.formats import EMOTION_NAMES, SEM_LEVEL_LABELS
+from core_model.labels import agreement, fusion
 
 # The page and `manage.py agreement` both default to these, so their intervals are the same.
 DEFAULT_RESAMPLES = 1000

@@ -8,9 +8,9 @@ import numpy as np
 from django.db import transaction
 from django.utils import timezone
 
-from annotator import agreement, fusion
 from annotator.models import AnnotationProject, Assignment, ProjectTake, Qualification
 from annotator.selectors import assignment_segment_arrays
+from core_model.labels import agreement, fusion
 
 QUALIFICATION_FPS = 15.0
 

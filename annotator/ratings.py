@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 from django.db.models import Prefetch
 
-from annotator import fusion
 from annotator.models import AnnotationProject, Assignment, Qualification, Segment, Take
+from core_model.labels import fusion
 
 
 @dataclass

@@ -6,7 +6,6 @@ import hashlib
 
 from django.db.models import Count, Max, Q, QuerySet, Sum
 
-from annotator import fusion
 from annotator.models import (
     AnnotationProject,
     Assignment,
@@ -15,6 +14,10 @@ from annotator.models import (
     Take,
     TakeFile,
 )
+
+# Part of the public surface other apps import (annotator's internals are not).
+from annotator.ratings import project_ratings as project_ratings  # noqa: E402
+from core_model.labels import fusion
 
 
 def projects_visible_to(user) -> QuerySet[AnnotationProject]:

@@ -20,7 +20,7 @@ from django.shortcuts import get_object_or_404, redirect, render
 from django.urls import reverse
 from django.views.decorators.http import require_POST
 
-from annotator import fusion, plots, selectors
+from annotator import selectors
 from annotator.assignment import (
     assignment_gold_start,
     assignment_next,
@@ -39,7 +39,6 @@ from annotator.project_agreement import (
     interval_text,
     project_agreement_report_cached,
 )
-from annotator.ranges import ranged_file_response
 from annotator.ratings import project_ratings
 from annotator.segments import AssignmentReadOnly
 from annotator.services import (
@@ -49,8 +48,11 @@ from annotator.services import (
     project_get_or_create,
 )
 from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
-from config.spreadsheet import csv_writer
-from config.worker_recovery import execution_is_stale
+from common.http_ranges import ranged_file_response
+from common.spreadsheet import csv_writer
+from common.worker_recovery import execution_is_stale
+from core_model.labels import fusion
+from core_model.plots import svg as plots
 
 _DOWNLOADABLE = {choice for choice, _ in TakeFile.Kind.choices}
 

@@ -36,8 +36,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from annotator.agreement import krippendorff_alpha  # noqa: E402
-from annotator.fusion import Segments, frame_count, fuse_emotion, fuse_semantic  # noqa: E402
+from core_model.labels.agreement import krippendorff_alpha  # noqa: E402
+from core_model.labels.fusion import Segments, frame_count, fuse_emotion, fuse_semantic  # noqa: E402
 
 FRAME_ARRAYS = (
     "score",

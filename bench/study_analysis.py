@@ -1,4 +1,4 @@
-"""Benchmark: the Likert study report (studies.analysis.study_report) on a BEAT-sized study
+"""Benchmark: the Likert study report (core_model.stats.study_analysis.study_report) on a BEAT-sized study
 against a naive reference run in the same call, and against the analysis before issue 14.
 
 Default study: 100 participants × 15 clips, 6 methods × 40 clips, 2 questions (3,000 ratings),
@@ -10,7 +10,7 @@ non-bootstrap part (point estimates, p-values, α, pairwise tests) is the report
 timed separately and added. Every replicate CI of the reference must equal ours to 1e-9, and
 every bootstrap p computed from the reference's replicates must equal ours.
 
-The baseline is studies/analysis.py as it was before issue 14 (git revision --baseline-rev,
+The baseline is core_model/stats/study_analysis.py as it was before issue 14 (git revision --baseline-rev,
 loaded from git): one SRGR column, method-level bootstrap intervals, independent-clip p-values.
 It is timed in the same run, interleaved with today's report in the page's configuration (both
 SRGR normalisations, the second compared with L1 diversity too, within-method correlations,
@@ -51,9 +51,9 @@ BASELINE_REV = "0dcffbb"
 
 
 def baseline_module(rev: str):
-    """Return studies/analysis.py at git revision `rev`, imported as its own module."""
+    """Return core_model/stats/study_analysis.py at git revision `rev`, imported as its own module."""
     source = subprocess.run(
-        ["git", "-C", str(REPO), "show", f"{rev}:studies/analysis.py"],
+        ["git", "-C", str(REPO), "show", f"{rev}:core_model/stats/study_analysis.py"],
         check=True,
         capture_output=True,
         text=True,

@@ -1,4 +1,4 @@
-"""Benchmark: the study planner (studies.power.power_simulate) against a naive reference run in the
+"""Benchmark: the study planner (core_model.stats.power.power_simulate) against a naive reference run in the
 same call: participants simulated per second and studies per second.
 
 Default design: BEAT-sized, 6 methods × 40 clips (40 segments with a clip of every method), 15
@@ -11,7 +11,7 @@ that draw.
 
 The reference does what one would write first: per number of participants and simulated study,
 draw the clip effects and metrics, then a Python loop over participants and their playlist slots
-drawing each rating, then studies/analysis.py's compare_methods (Wilcoxon or Mann–Whitney per
+drawing each rating, then core_model/stats/study_analysis.py's compare_methods (Wilcoxon or Mann–Whitney per
 pair, Holm) and correlations + williams_test on the clip means. It uses the same playlists (drawn
 once, not timed) and the same model, so the two estimate the same powers; the script prints both
 for the strongest pair and Williams' test. It also checks that our per-study p-values equal the
@@ -220,7 +220,7 @@ def main() -> None:
         )
     worst = check_against_analysis(design, assumptions, grid[-1], studies=5)
     print(
-        f"largest p-value difference vs studies/analysis.py on 5 of our studies at n "
+        f"largest p-value difference vs core_model/stats/study_analysis.py on 5 of our studies at n "
         f"{grid[-1]}: {worst:.2e} (tolerance {TOLERANCE:g})"
     )
     if worst > TOLERANCE:

@@ -56,14 +56,16 @@ INSTALLED_APPS = [
     "django.contrib.messages",
     "django.contrib.staticfiles",
     "django_tasks",
-    # Before django_tasks_db so that its db_worker command (which first recovers the model
-    # runs of a worker that was killed) is the one manage.py runs.
-    "core_model.runs",
+    # Before django_tasks_db so that its db_worker command (which first recovers the
+    # executions of a worker that was killed) is the one manage.py runs.
+    "common",
     "django_tasks_db",
     "ninja",
     "csp",
     "annotator",
+    "runs",
     "studies",
+    "demo",
 ]
 
 MIDDLEWARE = [
@@ -76,13 +78,13 @@ MIDDLEWARE = [
     "django.contrib.messages.middleware.MessageMiddleware",
     "django.middleware.clickjacking.XFrameOptionsMiddleware",
     "csp.middleware.CSPMiddleware",
-    "config.error_pages.ParticipantErrorPagesMiddleware",
-    "config.envelope.ApiEnvelopeMiddleware",
-    "config.busy.DatabaseBusyMiddleware",
+    "common.error_pages.ParticipantErrorPagesMiddleware",
+    "common.envelope.ApiEnvelopeMiddleware",
+    "common.busy.DatabaseBusyMiddleware",
 ]
 
 ROOT_URLCONF = "config.urls"
-CSRF_FAILURE_VIEW = "config.error_pages.csrf_failure"
+CSRF_FAILURE_VIEW = "common.error_pages.csrf_failure"
 
 TEMPLATES = [
     {
@@ -94,7 +96,7 @@ TEMPLATES = [
                 "django.template.context_processors.request",
                 "django.contrib.auth.context_processors.auth",
                 "django.contrib.messages.context_processors.messages",
-                "config.error_pages.debug_mode",
+                "common.error_pages.debug_mode",
             ],
         },
     },
@@ -107,7 +109,7 @@ ASGI_APPLICATION = "config.asgi.application"
 def _database_from_url(url: str) -> dict:
     config = dj_database_url.parse(url, conn_max_age=0 if url.startswith("sqlite") else 60)
     if config["ENGINE"] == "django.db.backends.sqlite3":
-        config["ENGINE"] = "config.sqlite"
+        config["ENGINE"] = "common.sqlite"
         # WAL lets readers run beside one writer; IMMEDIATE takes the write lock at BEGIN
         # so two writers queue on the busy timeout instead of failing mid-transaction.
         config.setdefault("OPTIONS", {}).update(
@@ -210,7 +212,7 @@ GESTURELAB_STUDY_THROTTLE = {
 }
 
 # Failed log-ins allowed per 15 minutes: per username from one client address, and per client
-# address over all usernames (config/login.py).
+# address over all usernames (common/login.py).
 GESTURELAB_LOGIN_THROTTLE = {
     kind: int(value)
     for kind, value in (

@@ -4,13 +4,13 @@ from django.contrib import admin
 from django.contrib.auth import views as auth_views
 from django.urls import include, path
 
-from config.converters import converters_register
+from common.converters import converters_register
 
 # Before the apps' URLconfs are imported below: their routes use <id:…>.
 converters_register()
 
 from annotator.api import api  # noqa: E402
-from config.login import login_throttled  # noqa: E402
+from common.login import login_throttled  # noqa: E402
 
 urlpatterns = [
     path("login/", login_throttled(auth_views.LoginView.as_view()), name="login"),
@@ -20,8 +20,8 @@ urlpatterns = [
     path("admin/", admin.site.urls),
     path("api/", api.urls),
     path("", include("studies.urls")),
-    path("", include("core_model.runs.urls")),
+    path("", include("runs.urls")),
     path("", include("annotator.urls")),
 ]
 
-handler500 = "config.busy.server_error"
+handler500 = "common.busy.server_error"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import TextIO
 
-from config.spreadsheet import csv_writer
+from common.spreadsheet import csv_writer
 from studies.models import Participant, Study
 from studies.report import participant_label
 from studies.selectors import fast_play_exclusion, study_fast_plays, study_rating_rows

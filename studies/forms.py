@@ -6,8 +6,8 @@ from django import forms
 from django.conf import settings
 
 from annotator.models import AnnotationProject, Take
-from core_model.runs.models import ModelRun
-from studies import power
+from core_model.stats import power
+from runs.models import ModelRun
 from studies.models import Participant, Question, Stimulus, Study
 
 

@@ -12,7 +12,7 @@ from django.db import models
 from django.db.models import Q
 
 from annotator.models import AnnotationProject, Take
-from config.worker_recovery import WorkerExecution
+from common.worker_recovery import WorkerExecution
 
 
 def _completion_code() -> str:

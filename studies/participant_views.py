@@ -19,8 +19,8 @@ from django.urls import reverse
 from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_http_methods, require_POST
 
-from annotator.ranges import ranged_file_response
-from config.envelope import error_response
+from common.envelope import error_response
+from common.http_ranges import ranged_file_response
 from studies import selectors
 from studies.forms import DemographicsForm
 from studies.media_keys import media_key_make, media_key_read

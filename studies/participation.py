@@ -18,9 +18,9 @@ from django.db import IntegrityError, transaction
 from django.db.models import Count, Q, QuerySet
 from django.utils import timezone
 
-from annotator.leases import lease_renewal_due
+from common.leases import lease_renewal_due
+from core_model.stats.playlists import Candidate, attention_positions, playlist_build
 from studies.models import Participant, Question, Rating, Study, Trial
-from studies.playlists import Candidate, attention_positions, playlist_build
 
 # A clip counts as played through when the browser played this share of it.
 PLAYED_FRACTION = 0.9

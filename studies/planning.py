@@ -1,4 +1,4 @@
-"""The study planner's link to the database: a study's design and pilot ratings for studies.power,
+"""The study planner's link to the database: a study's design and pilot ratings for core_model.stats.power,
 and the plot of its power curves (the page and `manage.py study_power` share all of it)."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ from collections.abc import Sequence
 from html import escape
 from typing import Any
 
-from annotator.plots import svg_document, svg_legend
-from studies import power
+from core_model.plots.study import method_colour
+from core_model.plots.svg import svg_document, svg_legend
+from core_model.stats import power
 from studies.models import Participant, Study
-from studies.plots import method_colour
 from studies.report import participant_label, study_analysis_inputs
 
 WILLIAMS_COLOUR = "#1d2330"
@@ -65,7 +65,7 @@ def study_power(
     alpha: float,
     excluded_share: float,
 ) -> dict[str, Any]:
-    """Return studies.power.power_simulate of the study's design for one question, under the
+    """Return core_model.stats.power.power_simulate of the study's design for one question, under the
     assumed effects or those its pilot ratings estimate, with the study and question named."""
     target = study.questions.get(key=question)
     design = study_design(study)

@@ -1,4 +1,4 @@
-"""A study's analysis: the long table from the database handed to studies.analysis.study_report."""
+"""A study's analysis: the long table from the database handed to core_model.stats.study_analysis.study_report."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from studies import plots
-from studies.analysis import CONFIDENCE, duration_summary, study_report
+from core_model.plots import study as plots
+from core_model.stats.study_analysis import CONFIDENCE, duration_summary, study_report
 from studies.models import Participant, Stimulus, Study
 from studies.selectors import (
     fast_play_exclusion,
@@ -200,7 +200,7 @@ def study_analysis(
     seed: int = ANALYSIS_SEED,
     include_incomplete: bool = False,
 ) -> dict[str, Any]:
-    """Return studies.analysis.study_report of the study, plus its participants' statuses,
+    """Return core_model.stats.study_analysis.study_report of the study, plus its participants' statuses,
     the analysed sample's demographics and completion time, and the SRGR ranges per method."""
     ratings, metrics, attention = study_analysis_inputs(
         study, include_incomplete=include_incomplete

@@ -20,15 +20,15 @@ from django.db import IntegrityError, transaction
 from django.db.models.fields.files import FieldFile
 from django.utils import timezone
 
-from annotator import fusion
 from annotator.models import AnnotationProject, Take, TakeFile
-from annotator.ratings import project_ratings
-from config.worker_recovery import (
+from annotator.selectors import project_ratings
+from common.worker_recovery import (
     STALE_AFTER,
     execution_claim,
     execution_running,
     executions_recover,
 )
+from core_model import clips
 from core_model.formats import (
     Audio,
     BvhMotion,
@@ -38,10 +38,10 @@ from core_model.formats import (
     write_bvh,
     write_wav,
 )
+from core_model.labels import fusion
 from core_model.playback import playback_data
-from core_model.runs.models import ModelRun
-from core_model.runs.services import model_run_generate_take, model_run_take_check
-from studies import clips
+from runs.models import ModelRun
+from runs.services import model_run_generate_take, model_run_take_check
 from studies.models import Question, Stimulus, StimulusGeneration, Study
 
 logger = logging.getLogger(__name__)

@@ -1,10 +1,10 @@
-"""Per-minute request limits for participant endpoints (counted by config.throttle)."""
+"""Per-minute request limits for participant endpoints (counted by common.throttle)."""
 
 from __future__ import annotations
 
 from django.conf import settings
 
-from config.throttle import client_address, throttle_hit
+from common.throttle import client_address, throttle_hit
 
 __all__ = ["DEFAULT_LIMITS", "client_address", "throttled"]
 

@@ -12,7 +12,7 @@ from django.shortcuts import get_object_or_404, redirect, render
 from django.urls import reverse
 from django.views.decorators.http import require_POST
 
-from annotator.ranges import ranged_file_response
+from common.http_ranges import ranged_file_response
 from studies import planning, selectors, services
 from studies.export import study_export_csv
 from studies.forms import PowerForm, QuestionForm, StimulusForm, StudyForm

@@ -10,7 +10,7 @@ import sqlite3
 import pytest
 from django.db import connection
 
-from config.busy import RETRY_AFTER_S
+from common.busy import RETRY_AFTER_S
 
 
 @pytest.fixture

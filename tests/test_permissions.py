@@ -22,7 +22,7 @@ from django.urls import URLPattern, URLResolver, get_resolver, resolve, reverse
 
 from annotator.assignment import assignment_next
 from annotator.models import ImportJob
-from core_model.runs.models import ModelRun
+from runs.models import ModelRun
 from studies.models import StimulusGeneration
 from tests.annotator.factories import make_project, make_rater, put_segment
 from tests.studies.factories import make_study, start, to_trials, watched

@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from annotator.agreement import (
+from core_model.labels.agreement import (
     Measure,
     StackedStats,
     bootstrap_takes,
@@ -27,7 +27,7 @@ from annotator.agreement import (
     segment_agreement,
     temporal_iou,
 )
-from annotator.fusion import Segments
+from core_model.labels.fusion import Segments
 
 nan = np.nan
 

@@ -147,9 +147,9 @@ def test_measures_are_named_with_n_and_the_page_resamples_like_the_command(clien
 def test_two_raters_say_what_the_bars_mean_and_gold_agreement_is_shown(client, like_the_demo):
     from sklearn.metrics import cohen_kappa_score
 
-    from annotator import fusion
     from annotator.qualification import QUALIFICATION_FPS
     from annotator.ratings import segments_as_arrays
+    from core_model.labels import fusion
 
     project, first = like_the_demo
     client.force_login(make_rater("boss", staff=True))
@@ -206,7 +206,7 @@ def test_plots_have_axes_and_legends(client, rated):
 
 
 def test_rater_bars_draw_negative_kappas_left_of_zero():
-    from annotator.plots import rater_bars
+    from core_model.plots.svg import rater_bars
 
     rows = [
         {"rater": "a", "kappa": -0.3, "kappa_ci": {"low": -0.5, "high": 0.1}, "flagged": True},

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from django.core.management import CommandError, call_command
 
-from annotator import agreement, fusion
 from annotator.models import Qualification
 from annotator.ratings import project_ratings
+from core_model.labels import agreement, fusion
 from tests.annotator.factories import import_rater_labels, make_project
 
 pytestmark = pytest.mark.django_db

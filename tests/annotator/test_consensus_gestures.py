@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from annotator.fusion import Segments, consensus_gestures, fuse_semantic
+from core_model.labels.fusion import Segments, consensus_gestures, fuse_semantic
 
 FPS = 15.0
 

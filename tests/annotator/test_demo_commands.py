@@ -67,7 +67,7 @@ def test_seed_demo_creates_projects_accounts_and_is_idempotent(settings):
 
 
 def test_seed_demo_can_add_the_demo_study_and_queue_a_model_run(settings):
-    from core_model.runs.models import ModelRun
+    from runs.models import ModelRun
     from studies.models import Study
 
     settings.GESTURELAB_DEMO_STUDY = True

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from annotator.fusion import (
+from core_model.labels.fusion import (
     MAX_LEVEL,
     Segments,
     frame_count,

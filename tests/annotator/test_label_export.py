@@ -12,11 +12,11 @@ import pytest
 from django.core.management import CommandError, call_command
 from django.urls import reverse
 
-from annotator import fusion
 from annotator.label_export import GestureRow, read_gestures, write_gestures
 from annotator.models import Take
 from annotator.ratings import project_ratings
 from core_model.formats import SEM_LEVEL_LABELS, read_emo, read_sem
+from core_model.labels import fusion
 from tests.annotator.factories import import_rater_labels, make_project, make_rater
 from tests.annotator.test_consensus_gestures import loop_gestures
 

@@ -13,7 +13,7 @@ from datetime import timedelta
 import pytest
 from django.utils import timezone
 
-from annotator.leases import LEASE_RENEWAL_STEP, lease_renewal_due
+from common.leases import LEASE_RENEWAL_STEP, lease_renewal_due
 
 pytestmark = pytest.mark.django_db
 

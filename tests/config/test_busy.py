@@ -13,7 +13,7 @@ from django.test import RequestFactory
 
 from annotator.assignment import assignment_next
 from annotator.models import Segment
-from config.busy import server_error
+from common.busy import server_error
 from tests.annotator.factories import make_project, make_rater
 from tests.busy import assert_busy, backend_write_lock, short_timeout, sqlite_write_lock
 

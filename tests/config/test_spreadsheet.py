@@ -7,7 +7,7 @@ import io
 
 import pytest
 
-from config.spreadsheet import FORMULA_START, csv_writer, spreadsheet_cell, spreadsheet_text
+from common.spreadsheet import FORMULA_START, csv_writer, spreadsheet_cell, spreadsheet_text
 
 HOSTILE = [
     '=HYPERLINK("https://evil.example/?"&A1,"click")',

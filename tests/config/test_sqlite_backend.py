@@ -9,7 +9,7 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.db import OperationalError, close_old_connections, connection, transaction
 
-from config.sqlite import base as backend
+from common.sqlite import base as backend
 from tests.busy import backend_write_lock, short_timeout
 
 pytestmark = pytest.mark.django_db(transaction=True)

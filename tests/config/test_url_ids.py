@@ -8,7 +8,7 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.urls import URLPattern, URLResolver, get_resolver
 
-from config.converters import MAX_DATABASE_INT, DatabaseIdConverter
+from common.converters import MAX_DATABASE_INT, DatabaseIdConverter
 
 pytestmark = pytest.mark.django_db
 

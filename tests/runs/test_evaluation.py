@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from core_model.camn.evaluation import aggregate_takes
 from core_model.formats import read_bvh, read_wav
 from core_model.metrics.motion import srgr_inputs
 from core_model.metrics.service import take_metrics
-from core_model.runs.evaluation import aggregate_takes
 
 J = 47
 THRESHOLD = 4.0

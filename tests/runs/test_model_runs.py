@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from django.urls import reverse
 
-from core_model.runs.models import ModelRun
-from core_model.runs.services import model_run_activate, model_run_create
+from runs.models import ModelRun
+from runs.services import model_run_activate, model_run_create
 from tests.annotator.factories import import_rater_labels, make_project, make_rater
 
 pytestmark = pytest.mark.django_db
@@ -220,7 +220,7 @@ def test_a_run_evaluated_at_its_best_epoch_can_be_evaluated_at_its_last_epoch_to
 def test_a_run_whose_selected_checkpoint_is_its_last_is_not_evaluated_twice(
     labelled, django_capture_on_commit_callbacks
 ):
-    from core_model.runs.services import model_run_evaluation_request
+    from runs.services import model_run_evaluation_request
 
     semantic, emotion = labelled
     run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=1)
@@ -232,7 +232,7 @@ def test_a_run_whose_selected_checkpoint_is_its_last_is_not_evaluated_twice(
 def test_a_take_without_semantic_labels_is_listed_as_skipped_and_still_counts_for_fgd(
     labelled, client, django_capture_on_commit_callbacks, tmp_path
 ):
-    from core_model.runs.evaluation import run_test_metrics
+    from core_model.camn.evaluation import run_test_metrics
 
     semantic, emotion = labelled
     run = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=1)
@@ -261,7 +261,7 @@ def test_a_take_without_semantic_labels_is_listed_as_skipped_and_still_counts_fo
 
 
 def test_the_start_form_offers_the_maintainers_recipe(labelled):
-    from core_model.runs.forms import ModelRunForm
+    from runs.forms import ModelRunForm
 
     semantic, _ = labelled
     choices = dict(ModelRunForm(project=semantic).fields["config"].choices)
@@ -282,7 +282,7 @@ def test_fine_tuning_without_an_active_run_is_refused_on_the_page(labelled, clie
 def test_runs_go_to_the_queue_of_their_config_and_train_on_the_configured_device(
     settings, monkeypatch
 ):
-    from core_model.runs import services, tasks
+    from runs import services, tasks
 
     sent = []
 

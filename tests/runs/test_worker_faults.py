@@ -15,8 +15,8 @@ from django.conf import settings as django_settings
 from django.urls import reverse
 from django.utils import timezone
 
-from core_model.runs.models import ModelRun
-from core_model.runs.services import MAX_RESUMES, model_run_create, model_runs_recover
+from runs.models import ModelRun
+from runs.services import MAX_RESUMES, model_run_create, model_runs_recover
 from tests.annotator.factories import import_rater_labels, make_project, make_rater
 from tests.workers import DB_BACKEND, dead_pid, worker_env, worker_start
 
@@ -56,9 +56,7 @@ def test_a_run_whose_worker_process_is_gone_is_queued_to_resume(
     project, active, django_capture_on_commit_callbacks, monkeypatch
 ):
     enqueued = []
-    monkeypatch.setattr(
-        "core_model.runs.services.model_run_enqueue", lambda **kw: enqueued.append(kw)
-    )
+    monkeypatch.setattr("runs.services.model_run_enqueue", lambda **kw: enqueued.append(kw))
     run = _running_run(
         project, worker=f"{socket.gethostname()}:{dead_pid()}", progress={"epoch": 3}
     )
@@ -108,7 +106,7 @@ def test_after_the_last_resume_the_run_fails_with_the_reason_and_the_page_says_s
 
 @pytest.mark.django_db
 def test_staff_recover_a_stale_run_from_its_page(project, active, client, monkeypatch):
-    monkeypatch.setattr("core_model.runs.services.model_run_enqueue", lambda **kw: None)
+    monkeypatch.setattr("runs.services.model_run_enqueue", lambda **kw: None)
     run = _running_run(project, worker="elsewhere:4")
     ModelRun.objects.filter(pk=run.pk).update(heartbeat_at=timezone.now() - timedelta(hours=1))
     client.force_login(make_rater("boss", staff=True))
@@ -147,7 +145,7 @@ def test_a_run_whose_worker_stopped_after_the_last_epoch_resumes_straight_to_eva
 
 @pytest.mark.django_db(transaction=True)
 def test_the_heartbeat_thread_refreshes_the_run_until_the_execution_ends(project, monkeypatch):
-    from config import worker_recovery
+    from common import worker_recovery
 
     monkeypatch.setattr(worker_recovery, "HEARTBEAT_INTERVAL_S", 0.01)
     long_ago = timezone.now() - timedelta(hours=1)
@@ -169,7 +167,7 @@ def test_the_heartbeat_thread_refreshes_the_run_until_the_execution_ends(project
 
 @pytest.mark.django_db
 def test_a_run_that_is_not_queued_is_not_executed_again(project, active):
-    from core_model.runs.services import model_run_execute
+    from runs.services import model_run_execute
 
     again = model_run_execute(run_id=active.pk)
     assert again.status == "done" and again.attempts == 0 and again.is_active
@@ -179,12 +177,13 @@ def test_a_run_that_is_not_queued_is_not_executed_again(project, active):
 def test_an_evaluation_whose_worker_is_gone_is_queued_again_on_its_runs_queue(
     project, active, django_capture_on_commit_callbacks, monkeypatch
 ):
-    from core_model.runs.management.commands.recover_runs import executions_recover_all
-    from core_model.runs.models import ModelRunEvaluation
+    from common.worker_recovery import executions_recover_all
+
+    from runs.models import ModelRunEvaluation
 
     enqueued = []
     monkeypatch.setattr(
-        "core_model.runs.services.model_run_evaluation_enqueue", lambda **kw: enqueued.append(kw)
+        "runs.services.model_run_evaluation_enqueue", lambda **kw: enqueued.append(kw)
     )
     evaluation = ModelRunEvaluation.objects.create(
         run=active,

@@ -1,4 +1,4 @@
-"""Tests for studies.analysis: hand-computed examples, scipy/statsmodels cross-checks, the
+"""Tests for core_model.stats.study_analysis: hand-computed examples, scipy/statsmodels cross-checks, the
 two-way bootstrap (reproducibility, equivalence with repeated data, coverage) and the report."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from studies import analysis as sa
+from core_model.stats import study_analysis as sa
 
 
 def small_study(**overrides):

@@ -1,4 +1,4 @@
-"""Tests for studies.analysis: intervals and p-values from one model (the two-way bootstrap,
+"""Tests for core_model.stats.study_analysis: intervals and p-values from one model (the two-way bootstrap,
 the within-method correlation, method-level tests), their agreement and their size on clustered
 designs, the p-value text, and the report's added sections."""
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from studies import analysis as sa
+from core_model.stats import study_analysis as sa
 
 N_METHODS, CLIPS, RATERS, PER_METHOD = 4, 12, 30, 4
 

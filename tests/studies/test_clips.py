@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
+from core_model import clips
 from core_model.formats import Audio, read_bvh
 from core_model.playback import playback_data
-from studies import clips
 
 
 @pytest.fixture(scope="module")

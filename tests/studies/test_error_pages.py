@@ -1,5 +1,5 @@
 """Participants never meet a developer page: plain 404/500 pages on their URLs even with debug on,
-and a lost CSRF cookie gives a page with a way on (config/error_pages.py)."""
+and a lost CSRF cookie gives a page with a way on (common/error_pages.py)."""
 
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ from collections import Counter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from studies.playlists import Candidate, attention_positions, playlist_build
+from core_model.stats.playlists import Candidate, attention_positions, playlist_build
 
 
 def factorial(methods: int, segments: int, counts=None) -> list[Candidate]:

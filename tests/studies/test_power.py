@@ -1,4 +1,4 @@
-"""The study planner's core (studies.power): its vectorised tests against studies.analysis, its
+"""The study planner's core (core_model.stats.power): its vectorised tests against core_model.stats.study_analysis, its
 simulation against a plain loop of analysis calls, and the checks a power simulation must pass
 (power rises with n under an effect; rejections stay near α without one)."""
 
@@ -11,8 +11,8 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-from studies import analysis
-from studies import power as pw
+from core_model.stats import power as pw
+from core_model.stats import study_analysis as analysis
 
 # Four binomial standard errors: a correct simulation fails this about once in 16,000 runs, and
 # with fixed seeds it either always passes or always fails.

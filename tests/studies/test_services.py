@@ -10,8 +10,8 @@ from django.core.exceptions import ValidationError
 from django.core.files.uploadedfile import SimpleUploadedFile
 
 from annotator.models import Take, TakeFile
+from core_model import clips
 from core_model.formats import read_bvh, read_wav, write_bvh
-from studies import clips
 from studies.models import Stimulus, Study
 from studies.services import (
     question_add,

@@ -13,8 +13,8 @@ from django.core.exceptions import ValidationError
 from django.urls import reverse
 from django.utils import timezone
 
-from core_model.runs.models import ModelRun
-from core_model.runs.services import model_run_create
+from runs.models import ModelRun
+from runs.services import model_run_create
 from studies import services
 from studies.models import Stimulus, StimulusGeneration
 from studies.services import (
@@ -73,7 +73,7 @@ def _post(client, study, take, run, **fields):
 def test_the_page_queues_the_generation_and_the_worker_makes_the_stimulus(
     staff_client, draft, trained, label_project, django_capture_on_commit_callbacks, monkeypatch
 ):
-    from core_model.runs import services as run_services
+    from runs import services as run_services
 
     calls = []
     real = run_services.model_run_generate_take
@@ -178,7 +178,7 @@ def test_a_generation_removed_before_the_worker_took_it_does_nothing(
 def test_a_running_generation_cannot_be_removed_and_one_whose_worker_died_is_requeued(
     draft, finished_run, label_project, django_capture_on_commit_callbacks, monkeypatch
 ):
-    from core_model.runs.management.commands.recover_runs import executions_recover_all
+    from common.worker_recovery import executions_recover_all
 
     enqueued = []
     monkeypatch.setattr(services, "stimulus_generation_enqueue", lambda **kw: enqueued.append(kw))

@@ -1,4 +1,4 @@
-"""manage.py study_power SLUG [--json]: the study planner (studies.power), as its page computes it."""
+"""manage.py study_power SLUG [--json]: the study planner (core_model.stats.power), as its page computes it."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""manage.py study_report SLUG [--json]: the study's analysis (studies.analysis)."""
+"""manage.py study_report SLUG [--json]: the study's analysis (core_model.stats.study_analysis)."""
 
 from __future__ import annotations
 
