@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from django.conf import settings
 from django.db import models
 from django.db.models import Q
 
@@ -12,12 +11,6 @@ from common.worker_recovery import WorkerExecution
 class ModelRun(WorkerExecution):
     """A training run; its liveness fields (heartbeat, worker, attempts, interruptions) let a
     run whose worker was killed be told from a slow one (services.model_runs_recover)."""
-
-    class Status(models.TextChoices):
-        QUEUED = "queued", "Queued"
-        RUNNING = "running", "Running"
-        DONE = "done", "Done"
-        FAILED = "failed", "Failed"
 
     class Config(models.TextChoices):
         TINY = "tiny", "tiny (seconds on a CPU)"
@@ -42,19 +35,11 @@ class ModelRun(WorkerExecution):
     init_from = models.ForeignKey(
         "self", null=True, blank=True, on_delete=models.SET_NULL, related_name="fine_tunes"
     )
-    status = models.CharField(max_length=20, choices=Status.choices, default=Status.QUEUED)
     is_active = models.BooleanField(default=False)
     run_dir = models.CharField(max_length=500, blank=True)
     labels_hash = models.CharField(max_length=64, blank=True)
     progress = models.JSONField(default=dict, blank=True)
     metrics = models.JSONField(default=dict, blank=True)
-    error = models.TextField(blank=True)
-    created_by = models.ForeignKey(
-        settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
-    )
-    created_at = models.DateTimeField(auto_now_add=True)
-    started_at = models.DateTimeField(null=True, blank=True)
-    finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
         ordering = ["-created_at"]
@@ -72,12 +57,6 @@ class ModelRunEvaluation(WorkerExecution):
     """A finished run's test-split metrics at another checkpoint than the one its own metrics
     come from (its last epoch), computed by the task worker when staff ask."""
 
-    class Status(models.TextChoices):
-        QUEUED = "queued", "Queued"
-        RUNNING = "running", "Running"
-        DONE = "done", "Done"
-        FAILED = "failed", "Failed"
-
     class Checkpoint(models.TextChoices):
         LAST = "last", "last epoch"
 
@@ -85,15 +64,7 @@ class ModelRunEvaluation(WorkerExecution):
     checkpoint = models.CharField(
         max_length=20, choices=Checkpoint.choices, default=Checkpoint.LAST
     )
-    status = models.CharField(max_length=20, choices=Status.choices, default=Status.QUEUED)
     metrics = models.JSONField(default=dict, blank=True)
-    error = models.TextField(blank=True)
-    created_by = models.ForeignKey(
-        settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
-    )
-    created_at = models.DateTimeField(auto_now_add=True)
-    started_at = models.DateTimeField(null=True, blank=True)
-    finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
         ordering = ["run", "created_at"]

@@ -221,16 +221,9 @@ class StimulusGeneration(WorkerExecution):
     source_segment = models.CharField(max_length=250)
     status = models.CharField(max_length=20, choices=Status.choices, default=Status.QUEUED)
     progress = models.CharField(max_length=200, blank=True)
-    error = models.TextField(blank=True)
     stimulus = models.OneToOneField(
         Stimulus, null=True, blank=True, on_delete=models.SET_NULL, related_name="generation"
     )
-    created_by = models.ForeignKey(
-        settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
-    )
-    created_at = models.DateTimeField(auto_now_add=True)
-    started_at = models.DateTimeField(null=True, blank=True)
-    finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
         ordering = ["study", "created_at"]
