@@ -1,4 +1,4 @@
-"""Exporting fused labels for training (DESIGN §5): BEAT sem/emo files, frame arrays, manifest."""
+"""Exporting fused labels for training (docs/design/annotation.md#export): BEAT sem/emo files, frame arrays, manifest."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Importing BEAT sem/emo files as one rater's submitted annotations (DESIGN §5)."""
+"""Importing BEAT sem/emo files as one rater's submitted annotations (docs/design/annotation.md#import)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Qualification of raters on gold takes (DESIGN §4): agreement with the staff's gold annotation."""
+"""Qualification of raters on gold takes (docs/design/annotation.md#qualification): agreement with the staff's gold annotation."""
 
 from __future__ import annotations
 

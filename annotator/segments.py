@@ -12,7 +12,7 @@ from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
 from annotator.selectors import assignments_visible_to
 
-# Segment edges are stored at millisecond resolution (DESIGN §3).
+# Segment edges are stored at millisecond resolution (docs/design/annotation.md#segments).
 TIME_DECIMALS = 3
 # Edges this close count as touching, not overlapping (float noise from the browser).
 TOUCH_TOLERANCE_S = 0.0005

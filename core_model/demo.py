@@ -204,7 +204,7 @@ _SPEAKERS: tuple[tuple[int, str, float, float, float, float], ...] = (
     (6, "carla", 0.93, 205.0, 0.95, 1.15),
     (8, "catherine", 0.95, 192.0, 1.03, 0.95),
 )
-# Speech sequence ids per emotion class (beat-reference §1.7); conversation is 1-12 and neutral.
+# Speech sequence ids per emotion class (docs/design/formats.md#emotion-from-the-sequence-id); conversation is 1-12 and neutral.
 _EMOTION_SEQUENCES = {
     0: (1, 64),
     1: (65, 72),

@@ -1,6 +1,6 @@
 """Compact playback data for the browser: joint positions at 30 fps as float32 + the skeleton.
 
-The browser never parses a raw 120 fps BVH (a 10-minute take is ~150 MB of text, DESIGN §3).
+The browser never parses a raw 120 fps BVH (a 10-minute take is ~150 MB of text, docs/design/annotation.md#playback-motion).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Likert user studies on generated clips (DESIGN §8): studies, questions, stimuli, participants."""
+"""Likert user studies on generated clips (docs/design/studies.md): studies, questions, stimuli, participants."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Readers and writers for the BEAT file formats (DESIGN §2); every reader raises FormatError."""
+"""Readers and writers for the BEAT file formats (docs/design/formats.md); every reader raises FormatError."""
 
 from __future__ import annotations
 

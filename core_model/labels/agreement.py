@@ -1,4 +1,4 @@
-"""Inter-rater agreement on the frame grid and between segments (DESIGN §4), pure NumPy/SciPy.
+"""Inter-rater agreement on the frame grid and between segments (docs/design/annotation.md#agreement), pure NumPy/SciPy.
 
 Frame-level measures take a *label matrix*: one row per rater, one column per grid frame (see
 ``core_model.labels.fusion.label_matrix``). Missing ratings are negative values in an integer matrix or

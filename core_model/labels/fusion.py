@@ -1,4 +1,6 @@
-"""Frame-level fusion of several raters' segments (DESIGN §5), pure NumPy.
+"""Frame-level fusion of several raters' segments, pure NumPy.
+
+The rules are docs/design/annotation.md#semantic-fusion and docs/design/annotation.md#emotion-fusion.
 
 Everything works on a frame grid: fps F, N = floor(duration·F) frames, frame i at t_i = i/F.
 A segment covers frame i when start ≤ t_i ≤ end (both ends closed, BEAT's loader rule); where
@@ -453,7 +455,7 @@ def fuse_semantic(
     fps: float = 15.0,
     mode: FusionMode = "product",
 ) -> SemanticFusion:
-    """Return the fused semantic scores of one take (DESIGN §5) from each rater's segments
+    """Return the fused semantic scores of one take (docs/design/annotation.md#semantic-fusion) from each rater's segments
     (values = levels 0–10, keywords = word-occurrence ids).
 
     S(i) = (1/n) Σ_r level_r(i)/10 (0 where r has no segment); K(i) = max_w votes_w(i)/c(i) over
@@ -647,7 +649,7 @@ def fuse_emotion(
     fps: float = 15.0,
     n_classes: int = EMOTION_CLASSES,
 ) -> EmotionFusion:
-    """Return the fused emotion labels of one take (DESIGN §5) from each rater's segments
+    """Return the fused emotion labels of one take (docs/design/annotation.md#emotion-fusion) from each rater's segments
     (values = classes 0..n_classes−1).
 
     Per frame the class most covering raters chose wins; a tie goes to the tied class whose raters

@@ -1,6 +1,7 @@
-// Fetch wrapper for the annotation API (.spec/annotation_api.md): session cookies, the CSRF
-// header on unsafe methods, and ONE error type built from the server's error envelope
-// {"error": {"code", "message", "details"}}. Network failures become ApiError with status 0.
+// Fetch wrapper for the annotation API (annotator/api.py; its OpenAPI schema is served at
+// /api/openapi.json): session cookies, the CSRF header on unsafe methods, and ONE error type
+// built from the server's error envelope {"error": {"code", "message", "details"}}.
+// Network failures become ApiError with status 0.
 
 export class ApiError extends Error {
   constructor({ status = 0, code = "network", message = "", details = {}, retryAfterMs = null } = {}) {

@@ -6,7 +6,7 @@ export const TYPES = ["none", "beat", "deictic", "iconic", "metaphoric"];
 export const GRADED_TYPES = ["deictic", "iconic", "metaphoric"];
 export const INTENSITIES = ["low", "mid", "high"];
 
-// BEAT's 11 levels (DESIGN §2): 00_nogesture … 10_metaphoric_h.
+// BEAT's 11 levels (docs/design/formats.md#the-11-levels): 00_nogesture … 10_metaphoric_h.
 export const BEAT_LEVELS = [
   { level: 0, label: "00_nogesture", type: "none", intensity: null },
   { level: 1, label: "01_beat_align", type: "beat", intensity: null },

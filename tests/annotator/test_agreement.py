@@ -1,4 +1,4 @@
-"""Agreement measures (DESIGN §4): textbook examples worked by hand, oracle packages on random
+"""Agreement measures (docs/design/annotation.md#agreement): textbook examples worked by hand, oracle packages on random
 data with missing ratings, degenerate inputs, pooling, segment matching and the bootstrap."""
 
 from __future__ import annotations

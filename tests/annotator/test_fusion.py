@@ -1,4 +1,4 @@
-"""Frame-level fusion (DESIGN §5) against plain per-frame loops that spell out the rules."""
+"""Frame-level fusion (docs/design/annotation.md#semantic-fusion) against plain per-frame loops that spell out the rules."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 // node --test: the autosave queue against a fake server that follows the API contract
-// (.spec/annotation_api.md): versions, idempotent retries, 409 with details.current.
+// (annotator/api.py, OpenAPI at /api/openapi.json): versions, idempotent retries, 409 with
+// details.current.
 import assert from "node:assert/strict";
 import { test } from "node:test";
 

@@ -1,4 +1,4 @@
-"""Staff pages (set-up forms, detail, analysis, export) and who may see what (DESIGN §10)."""
+"""Staff pages (set-up forms, detail, analysis, export) and who may see what (docs/design/README.md#trust)."""
 
 from __future__ import annotations
 
