@@ -2,7 +2,7 @@
 
 A clip page asks for three or four files at once (audio, motion, skeleton, video), each of
 which would otherwise look up the participant and the trial again: under load these lookups
-were a tenth of the server's CPU (docs/BENCHMARKS.md). The page, which has checked the
+were a tenth of the server's CPU (session 3 in docs/benchmarks-log.md). The page, which has checked the
 participant, puts a key on each URL: the file's storage name, signed with SECRET_KEY for that
 token, clip and kind only, and valid for MEDIA_KEY_MAX_AGE. A URL without a valid key (none,
 expired, another URL's, altered) is served the checked way. Like the token itself, a keyed URL

@@ -1,7 +1,7 @@
 """An autosave stays within its query budget, and renews the lease at most once a minute.
 
-Under load the server's CPU goes mostly to building and running ORM queries (bench/load.py,
-docs/BENCHMARKS.md), so a query more on the autosave is a cost on every rater's every write.
+Under load the server's CPU goes mostly to building and running ORM queries (bench/load.py;
+sessions 3 and 4 in docs/benchmarks-log.md), so a query more on the autosave is a cost on every rater's every write.
 """
 
 from __future__ import annotations
