@@ -1,4 +1,4 @@
-"""The annotation tool's JSON API (django-ninja): schemas, one error envelope, OpenAPI at /api/docs."""
+"""The annotation tool's endpoints of the project API (config/api.py): schemas and a Router."""
 
 from __future__ import annotations
 
@@ -9,41 +9,25 @@ from contextlib import contextmanager
 from datetime import datetime
 from typing import Annotated, Literal
 
-from django.core.exceptions import RequestDataTooBig
-from django.db import OperationalError
 from django.http import Http404, HttpRequest
 from django.shortcuts import get_object_or_404
 from django.urls import reverse
-from ninja import Field, NinjaAPI, Schema
-from ninja.errors import AuthenticationError, HttpError
-from ninja.errors import ValidationError as NinjaValidationError
-from ninja.security import django_auth
+from ninja import Field, Router, Schema
 from pydantic import ConfigDict
 
 from annotator import selectors
-from annotator.assignment import SubmitProblems, assignment_next, assignment_submit
-from annotator.leases import LeaseLost, assignment_lease_renew
-from annotator.models import Assignment, Segment
+from annotator.assignment import assignment_next, assignment_submit
+from annotator.leases import assignment_lease_renew
+from annotator.models import Assignment
 from annotator.segments import (
     AssignmentReadOnly,
-    SegmentConflict,
     SegmentData,
-    SegmentProblem,
     segment_delete,
     segment_put,
 )
-from common.busy import busy_response, database_busy
-from common.envelope import error_body
 from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS
 
-api = NinjaAPI(
-    title="GestureLab annotation API",
-    version="1",
-    description="Assignments, take data and a rater's segments. Every error answers "
-    '{"error": {"code", "message", "details"}}.',
-    auth=django_auth,
-    urls_namespace="api",
-)
+router = Router()
 
 
 # ---------------------------------------------------------------- schemas
@@ -190,76 +174,6 @@ class NextOut(Schema):
     completion_code: str | None = None
 
 
-# ---------------------------------------------------------------- errors
-
-
-def _error(request: HttpRequest, status: int, code: str, message: str, details=None):
-    return api.create_response(request, error_body(code, message, details), status=status)
-
-
-@api.exception_handler(NinjaValidationError)
-def _on_validation(request, exc: NinjaValidationError):
-    return _error(request, 422, "validation", "the request is not valid", {"errors": exc.errors})
-
-
-@api.exception_handler(AuthenticationError)
-def _on_auth(request, exc):
-    return _error(request, 401, "not_authenticated", "log in first")
-
-
-@api.exception_handler(HttpError)
-def _on_http(request, exc: HttpError):
-    code = {403: "forbidden", 404: "not_found"}.get(exc.status_code, "error")
-    return _error(request, exc.status_code, code, str(exc))
-
-
-@api.exception_handler(RequestDataTooBig)
-def _on_too_big(request, exc):
-    # Django would answer its HTML 400 page for a body over DATA_UPLOAD_MAX_MEMORY_SIZE.
-    return _error(request, 413, "too_large", "the request body is too large")
-
-
-@api.exception_handler(Http404)
-def _on_404(request, exc):
-    return _error(request, 404, "not_found", str(exc) or "not found")
-
-
-@api.exception_handler(SegmentProblem)
-def _on_problem(request, exc: SegmentProblem):
-    return _error(request, 422, "validation", exc.message, exc.details)
-
-
-@api.exception_handler(SegmentConflict)
-def _on_conflict(request, exc: SegmentConflict):
-    current = _segment_out(exc.current) if exc.current is not None else None
-    return _error(
-        request, 409, "conflict", "the segment was changed elsewhere", {"current": current}
-    )
-
-
-@api.exception_handler(AssignmentReadOnly)
-def _on_read_only(request, exc):
-    return _error(request, 403, "read_only", str(exc))
-
-
-@api.exception_handler(LeaseLost)
-def _on_lease_lost(request, exc):
-    return _error(request, 409, "lease_lost", str(exc))
-
-
-@api.exception_handler(OperationalError)
-def _on_database_error(request, exc: OperationalError):
-    # ninja would answer a traceback in DEBUG; a busy database is a 503 in every mode.
-    if database_busy(exc):
-        return busy_response(request)
-    raise exc
-
-
-@api.exception_handler(SubmitProblems)
-def _on_submit_problems(request, exc: SubmitProblems):
-    return _error(request, 422, "incomplete", str(exc), {"problems": exc.problems})
-
-
 # ---------------------------------------------------------------- helpers
 
 _TYPES = ("none", "beat", "deictic", "deictic", "deictic", "iconic", "iconic", "iconic")
@@ -275,28 +189,6 @@ def _labels() -> dict:
         ],
         "flags": list(SEM_FLAG_LABELS),
         "emotions": [{"id": i, "name": name} for i, name in enumerate(EMOTION_NAMES)],
-    }
-
-
-def _keyword_indices(segment: Segment) -> list[int]:
-    known = getattr(segment, "keyword_indices", None)
-    if known is not None:
-        return known
-    return sorted(word.index for word in segment.keywords.all())
-
-
-def _segment_out(segment: Segment) -> dict:
-    return {
-        "id": segment.pk,
-        "version": segment.version,
-        "start": segment.start,
-        "end": segment.end,
-        "related": segment.related,
-        "level": segment.level,
-        "flag": segment.flag,
-        "emotion": segment.emotion,
-        "keywords": _keyword_indices(segment),
-        "updated_at": segment.updated_at,
     }
 
 
@@ -346,7 +238,7 @@ def _detail(request: HttpRequest, assignment: Assignment) -> dict:
         },
         "words": list(take.words.values("index", "start", "end", "text")),
         "labels": _labels(),
-        "segments": [_segment_out(s) for s in segments.order_by("start", "end")],
+        "segments": [selectors.segment_payload(s) for s in segments.order_by("start", "end")],
     }
 
 
@@ -365,7 +257,7 @@ _ERRORS = {
 # ---------------------------------------------------------------- endpoints
 
 
-@api.get("/assignments", response=list[AssignmentSummary], tags=["assignments"])
+@router.get("/assignments", response=list[AssignmentSummary], tags=["assignments"])
 def my_assignments(request: HttpRequest):
     """List my assignments in every project."""
     return [
@@ -382,7 +274,7 @@ def my_assignments(request: HttpRequest):
     ]
 
 
-@api.get(
+@router.get(
     "/assignments/{assignment_id}",
     response={200: AssignmentDetail, **_ERRORS},
     tags=["assignments"],
@@ -392,7 +284,7 @@ def assignment_detail(request: HttpRequest, assignment_id: int):
     return _detail(request, _assignment_for(request, assignment_id))
 
 
-@api.post(
+@router.post(
     "/assignments/{assignment_id}/heartbeat",
     response={200: HeartbeatOut, 409: ErrorEnvelope, **_ERRORS},
     tags=["assignments"],
@@ -408,7 +300,7 @@ def heartbeat(request: HttpRequest, assignment_id: int, payload: HeartbeatIn):
     return {"leased_until": assignment.leased_until}
 
 
-@api.post(
+@router.post(
     "/assignments/{assignment_id}/submit",
     response={200: AssignmentDetail, 409: ErrorEnvelope, **_ERRORS},
     tags=["assignments"],
@@ -421,7 +313,7 @@ def submit(request: HttpRequest, assignment_id: int):
     return _detail(request, assignment)
 
 
-@api.get(
+@router.get(
     "/assignments/{assignment_id}/segments",
     response={200: list[SegmentOut], **_ERRORS},
     tags=["segments"],
@@ -430,10 +322,10 @@ def segment_list(request: HttpRequest, assignment_id: int):
     """The live segments of an assignment, sorted by start."""
     assignment = _assignment_for(request, assignment_id)
     segments = assignment.segments.filter(deleted=False).prefetch_related("keywords")
-    return [_segment_out(s) for s in segments.order_by("start", "end")]
+    return [selectors.segment_payload(s) for s in segments.order_by("start", "end")]
 
 
-@api.put(
+@router.put(
     "/assignments/{assignment_id}/segments/{segment_id}",
     response={200: SegmentOut, 409: ErrorEnvelope, **_ERRORS},
     tags=["segments"],
@@ -460,10 +352,10 @@ def segment_write(
             base_version=payload.base_version,
             data=data,
         )
-    return _segment_out(segment)
+    return selectors.segment_payload(segment)
 
 
-@api.delete(
+@router.delete(
     "/assignments/{assignment_id}/segments/{segment_id}",
     response={200: DeletedOut, 409: ErrorEnvelope, **_ERRORS},
     tags=["segments"],
@@ -484,7 +376,7 @@ def segment_remove(
     return {"id": segment.pk, "deleted": True, "version": segment.version}
 
 
-@api.post("/projects/{slug}/next", response={200: NextOut, **_ERRORS}, tags=["assignments"])
+@router.post("/projects/{slug}/next", response={200: NextOut, **_ERRORS}, tags=["assignments"])
 def next_take(request: HttpRequest, slug: str):
     """Hand me the next take of a project (resume, qualification, or a take that needs raters)."""
     if not _SLUG.fullmatch(slug):

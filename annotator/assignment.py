@@ -22,14 +22,20 @@ from annotator.models import (
     Qualification,
 )
 from annotator.segments import AssignmentReadOnly, assignment_problems
+from common.errors import DomainError
 
 # How many candidate takes one "next take" call tries to lock before giving up.
 _CANDIDATES_TRIED = 50
 
 
-class SubmitProblems(Exception):
+class SubmitProblems(DomainError):
+    """A submit refused: `problems` lists what is missing."""
+
+    status = 422
+
     def __init__(self, problems: list[dict]) -> None:
-        super().__init__(f"{len(problems)} problem(s) block submitting")
+        message = f"{len(problems)} problem(s) block submitting"
+        super().__init__("incomplete", message, {"problems": problems})
         self.problems = problems
 
 

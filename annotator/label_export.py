@@ -18,6 +18,7 @@ from annotator.models import AnnotationProject, Take, TakeFile
 from annotator.project_agreement import project_agreement_report
 from annotator.ratings import project_ratings
 from annotator.take_sources import file_sha256
+from common.errors import DomainError
 from common.spreadsheet import csv_writer, spreadsheet_text
 from core_model.formats import SEM_LEVEL_LABELS, EmoRow, SemRow, write_emo, write_sem
 from core_model.labels import fusion
@@ -60,8 +61,13 @@ FILE_DESCRIPTIONS = {
 }
 
 
-class ExportError(Exception):
+class ExportError(DomainError):
     """An export that cannot be written; nothing was left at the destination."""
+
+    status = 400
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__("export", message)
 
 
 @dataclass(frozen=True)

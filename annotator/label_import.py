@@ -12,13 +12,19 @@ from django.db import transaction
 from django.utils import timezone
 
 from annotator.models import AnnotationProject, Assignment, Segment, Take
+from common.errors import DomainError
 from core_model.formats import FormatError, normalize_word, read_emo, read_sem
 
 _KEYWORD_SPLIT = re.compile(r"[\s,;]+")
 
 
-class LabelImportError(Exception):
+class LabelImportError(DomainError):
     """A label file that cannot be imported; nothing was written."""
+
+    status = 400
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__("label_import", message)
 
 
 @dataclass

@@ -8,11 +8,17 @@ from django.db.models import Q
 from django.utils import timezone
 
 from annotator.models import Assignment
+from common.errors import DomainError
 from common.leases import lease_renewal_due
 
 
-class LeaseLost(Exception):
+class LeaseLost(DomainError):
     """The lease expired and the take was handed to enough other raters meanwhile."""
+
+    status = 409
+
+    def __init__(self, message: str) -> None:
+        super().__init__("lease_lost", message)
 
 
 def slot_holders(now: datetime, *, prefix: str = "") -> Q:

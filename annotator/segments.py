@@ -10,7 +10,8 @@ from django.db.models import Q
 
 from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
-from annotator.selectors import assignments_visible_to
+from annotator.selectors import assignments_visible_to, segment_payload
+from common.errors import DomainError
 
 # Segment edges are stored at millisecond resolution (DESIGN §3).
 TIME_DECIMALS = 3
@@ -18,26 +19,34 @@ TIME_DECIMALS = 3
 TOUCH_TOLERANCE_S = 0.0005
 
 
-class SegmentProblem(Exception):
+class SegmentProblem(DomainError):
     """A write refused for a domain rule; `field` and `details` say which."""
 
+    status = 422
+
     def __init__(self, message: str, *, field: str = "", **details) -> None:
-        super().__init__(message)
-        self.message = message
+        super().__init__("validation", message, {"field": field, **details} if field else details)
         self.field = field
-        self.details = {"field": field, **details} if field else dict(details)
 
 
-class SegmentConflict(Exception):
-    """A write based on a version that is no longer current."""
+class SegmentConflict(DomainError):
+    """A write based on a version that is no longer current; details hold the current one."""
+
+    status = 409
 
     def __init__(self, current: Segment | None) -> None:
-        super().__init__("the segment was changed elsewhere")
+        payload = segment_payload(current) if current is not None else None
+        super().__init__("conflict", "the segment was changed elsewhere", {"current": payload})
         self.current = current
 
 
-class AssignmentReadOnly(Exception):
+class AssignmentReadOnly(DomainError):
     """The assignment cannot be changed (submitted, released, or not the viewer's)."""
+
+    status = 403
+
+    def __init__(self, message: str) -> None:
+        super().__init__("read_only", message)
 
 
 @dataclass(frozen=True)

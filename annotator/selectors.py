@@ -167,3 +167,26 @@ def project_labels_stamp(project: AnnotationProject) -> str:
     takes = list(project.takes.order_by("pk").values_list("pk", flat=True))
     state = repr((sorted(work.items()), sorted(segments.items()), qualifications, takes))
     return hashlib.sha256(state.encode()).hexdigest()[:20]
+
+
+def _segment_keyword_indices(segment: Segment) -> list[int]:
+    known = getattr(segment, "keyword_indices", None)
+    if known is not None:
+        return known
+    return sorted(word.index for word in segment.keywords.all())
+
+
+def segment_payload(segment: Segment) -> dict:
+    """Return a segment as the API answers it (its keywords as sorted word indices)."""
+    return {
+        "id": segment.pk,
+        "version": segment.version,
+        "start": segment.start,
+        "end": segment.end,
+        "related": segment.related,
+        "level": segment.level,
+        "flag": segment.flag,
+        "emotion": segment.emotion,
+        "keywords": _segment_keyword_indices(segment),
+        "updated_at": segment.updated_at,
+    }

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.errors import DomainError
 from core_model.formats import (
     BEAT_LABEL_FPS,
     FormatError,
@@ -47,8 +48,13 @@ REQUIRED_KINDS = ("bvh", "wav", "textgrid")
 MEDIA_KINDS = ("bvh", "wav", "textgrid", "facial", "video")
 
 
-class TakeError(Exception):
+class TakeError(DomainError):
     """A take that cannot be imported; the message names the file, line and reason."""
+
+    status = 400
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__("take", message)
 
 
 @dataclass

@@ -13,9 +13,16 @@ from pathlib import Path, PurePosixPath
 
 from django.core.files.uploadedfile import UploadedFile
 
+from common.errors import DomainError
 
-class UploadError(Exception):
+
+class UploadError(DomainError):
     """An upload refused before anything was imported."""
+
+    status = 400
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__("upload", message)
 
 
 # "C:x" is relative to drive C's current folder on Windows: as foreign to us as "C:/x".

@@ -156,7 +156,7 @@ class Bot:
                 )
                 _watch_instantly(trial)
                 self._post(
-                    reverse("studies:trial_played", args=[token, seq]),
+                    reverse("participate:trial_played", args=[token, seq]),
                     {"play_seconds": f"{trial.stimulus.duration:.3f}"},
                 )
                 answers = {}

@@ -44,10 +44,10 @@ from studies.throttle import client_address, throttled
 
 _SESSION_KEY = "studies:{slug}"
 _STAGE_URLS = {
-    Participant.Stage.CONSENT: "studies:consent",
-    Participant.Stage.INSTRUCTIONS: "studies:instructions",
-    Participant.Stage.DEMOGRAPHICS: "studies:demographics",
-    Participant.Stage.DONE: "studies:done",
+    Participant.Stage.CONSENT: "participate:consent",
+    Participant.Stage.INSTRUCTIONS: "participate:instructions",
+    Participant.Stage.DEMOGRAPHICS: "participate:demographics",
+    Participant.Stage.DONE: "participate:done",
 }
 _MEDIA = {
     "motion": "playback_motion",
@@ -90,7 +90,7 @@ def _resume(participant: Participant, *, seq: int | None = None) -> HttpResponse
         if seq is None:
             # Only an empty playlist gets here (its study lost every clip).
             return HttpResponse("No clips are available in this study.", status=503)
-        return redirect("studies:trial", token=participant.token, seq=seq)
+        return redirect("participate:trial", token=participant.token, seq=seq)
     return redirect(_STAGE_URLS[participant.stage], token=participant.token)
 
 
@@ -105,7 +105,7 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
         # Opening an anonymous link again in the same browser resumes instead of starting over.
         known = selectors.participant_by_token(request.session.get(session_key, ""))
         if known is not None and known.study_id == study.pk and known.stage != "done":
-            return redirect("studies:resume", token=known.token)
+            return redirect("participate:resume", token=known.token)
     try:
         participant = participant_start(
             study=study,
@@ -129,7 +129,7 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
         known = duplicate.participant
         # The same browser coming back by the same link resumes.
         if request.session.get(session_key) == known.token:
-            return redirect("studies:resume", token=known.token)
+            return redirect("participate:resume", token=known.token)
         # Another browser of the same person: the platform sends the same session id again
         # (Prolific keeps SESSION_ID per submission), which a stranger with only the
         # participant id does not know.
@@ -137,13 +137,13 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
         if session_id and session_id == known.external_session_id:
             request.session[session_key] = known.token
             if known.stage == Participant.Stage.DONE:
-                return redirect("studies:done", token=known.token)
+                return redirect("participate:done", token=known.token)
             return render(
                 request,
                 "studies/participant_resume.html",
                 {
                     "study": study,
-                    "resume_url": reverse("studies:resume", args=[known.token]),
+                    "resume_url": reverse("participate:resume", args=[known.token]),
                     "progress": selectors.participant_progress(known),
                 },
                 status=409,
@@ -161,7 +161,7 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
             status=409,
         )
     request.session[session_key] = participant.token
-    return redirect("studies:resume", token=participant.token)
+    return redirect("participate:resume", token=participant.token)
 
 
 @participant_page
@@ -231,7 +231,7 @@ def _trial_context(request: HttpRequest, participant: Participant, trial, errors
 
     def media(kind: str) -> str:
         url = reverse(
-            "studies:trial_media",
+            "participate:trial_media",
             kwargs={"token": participant.token, "seq": trial.seq, "kind": kind},
         )
         name = getattr(stimulus, _MEDIA[kind]).name
@@ -247,7 +247,7 @@ def _trial_context(request: HttpRequest, participant: Participant, trial, errors
         "motion": media("motion") if stimulus.playback_motion else None,
         "skeleton": media("skeleton") if stimulus.playback_skeleton else None,
         "played_url": reverse(
-            "studies:trial_played", kwargs={"token": participant.token, "seq": trial.seq}
+            "participate:trial_played", kwargs={"token": participant.token, "seq": trial.seq}
         ),
         "csrf_token": get_token(request),
     }

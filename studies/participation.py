@@ -18,6 +18,7 @@ from django.db import IntegrityError, transaction
 from django.db.models import Count, Q, QuerySet
 from django.utils import timezone
 
+from common.errors import DomainError
 from common.leases import lease_renewal_due
 from core_model.stats.playlists import Candidate, attention_positions, playlist_build
 from studies.models import Participant, Question, Rating, Study, Trial
@@ -32,29 +33,42 @@ PLAYED_BEYOND_S = 0.5
 PLAY_CLOCK_SLACK_S = 0.5
 
 
-class StudyNotOpen(Exception):
+class StudyNotOpen(DomainError):
     """The study takes no new participants (draft or closed)."""
 
+    status = 409
 
-class DuplicateParticipant(Exception):
+    def __init__(self, message: str = "") -> None:
+        super().__init__("study_not_open", message)
+
+
+class DuplicateParticipant(DomainError):
     """This external id (PROLIFIC_PID) already took part in the study."""
 
+    status = 409
+
     def __init__(self, participant: Participant) -> None:
-        super().__init__("this participant id has already taken part in the study")
+        message = "this participant id has already taken part in the study"
+        super().__init__("duplicate_participant", message)
         self.participant = participant
 
 
-class WrongStage(Exception):
+class WrongStage(DomainError):
     """The participant is not at the stage this action belongs to."""
 
+    status = 409
 
-class RatingRefused(Exception):
+    def __init__(self, message: str = "") -> None:
+        super().__init__("wrong_stage", message)
+
+
+class RatingRefused(DomainError):
     """A rating that cannot be accepted (clip not played, value out of range, …)."""
 
+    status = 409
+
     def __init__(self, message: str, *, code: str = "invalid", details: dict | None = None):
-        super().__init__(message)
-        self.code = code
-        self.details = details or {}
+        super().__init__(code, message, details)
 
 
 def _lease(participant: Participant, now) -> None:

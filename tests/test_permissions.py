@@ -45,7 +45,7 @@ BODIES = {
     ("POST", "api:heartbeat"): {"active_seconds": 5},
 }
 FORMS = {
-    ("POST", "studies:trial_played"): {"play_seconds": "2.0"},  # the clips last 2 s
+    ("POST", "participate:trial_played"): {"play_seconds": "2.0"},  # the clips last 2 s
     ("POST", "annotator:assignment_action"): {"username": "other"},
 }
 
@@ -166,7 +166,7 @@ def world(demo_dir, django_capture_on_commit_callbacks):
     to_trials(participant_client, participant)
     participant.refresh_from_db()
     trial = participant.trials.order_by("seq").first()
-    participant_client.get(reverse("studies:trial", args=[participant.token, trial.seq]))
+    participant_client.get(reverse("participate:trial", args=[participant.token, trial.seq]))
     watched(trial)
     job = ImportJob.objects.create(project=project, created_by=staff, upload_dir="/nonexistent")
     run = _finished_run(project, take.stem)

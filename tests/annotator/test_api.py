@@ -7,6 +7,7 @@ import uuid
 
 import pytest
 from django.test import Client
+from django.urls import reverse
 
 from annotator.assignment import assignment_next
 from annotator.models import Segment
@@ -262,7 +263,7 @@ def test_my_assignments_lists_only_mine(working_rater):
     assignment_next(project=project, rater=other)
     listed = client.get("/api/assignments").json()
     assert [row["id"] for row in listed] == [assignment.pk]
-    assert listed[0]["url"] == f"/annotate/{assignment.pk}/"
+    assert listed[0]["url"] == reverse("annotator:tool", args=[assignment.pk])
 
 
 def test_heartbeat_renews_the_lease_and_adds_time_spent(working_rater):

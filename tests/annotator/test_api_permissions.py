@@ -99,7 +99,7 @@ def test_endpoint_answers_each_role_as_the_matrix_says(world, endpoint):
 
 
 def test_every_api_route_is_in_the_matrix():
-    from annotator.api import api
+    from config.api import api
 
     operations = {
         (method, path)

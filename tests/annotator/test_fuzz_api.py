@@ -1,6 +1,6 @@
 """Property-based fuzzing of the JSON API, endpoint by endpoint, as a rater with an assignment.
 
-The operations come from the published OpenAPI schema, so an endpoint added to annotator/api.py
+The operations come from the published OpenAPI schema, so an endpoint added to an app's api.py (config/api.py)
 is fuzzed without editing this file. For each one hypothesis sends hostile path and query values
 (huge, negative and non-numeric ids, malformed UUIDs, someone else's ids) and hostile bodies
 (wrong types, missing and extra fields, huge strings, NaN/inf/huge numbers, start > end, times
@@ -23,9 +23,9 @@ from django.db import connection
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from annotator.api import api
 from annotator.assignment import assignment_next
 from annotator.models import Assignment, Segment
+from config.api import api
 from tests.annotator.factories import make_project, make_rater, put_segment
 
 pytestmark = pytest.mark.django_db

@@ -65,10 +65,12 @@ def start(client: Client, study: Study, pid: str = "PID1", **params) -> Particip
 def to_trials(client: Client, participant: Participant) -> None:
     """Walk a started participant through consent, instructions and demographics."""
     t = participant.token
-    assert client.post(reverse("studies:consent", args=[t]), {"consent": "yes"}).status_code == 302
-    assert client.post(reverse("studies:instructions", args=[t])).status_code == 302
+    assert (
+        client.post(reverse("participate:consent", args=[t]), {"consent": "yes"}).status_code == 302
+    )
+    assert client.post(reverse("participate:instructions", args=[t])).status_code == 302
     response = client.post(
-        reverse("studies:demographics", args=[t]),
+        reverse("participate:demographics", args=[t]),
         {"age_range": "25-34", "gender": "woman", "first_language": "English"},
     )
     assert response.status_code == 302, response.content
@@ -86,10 +88,10 @@ def play_and_rate(client: Client, participant: Participant, value=None):
     participant.refresh_from_db()
     trial = participant.trials.filter(rated_at__isnull=True).order_by("seq").first()
     t = participant.token
-    client.get(reverse("studies:trial", args=[t, trial.seq]))
+    client.get(reverse("participate:trial", args=[t, trial.seq]))
     watched(trial)
     played = client.post(
-        reverse("studies:trial_played", args=[t, trial.seq]),
+        reverse("participate:trial_played", args=[t, trial.seq]),
         {"play_seconds": trial.stimulus.duration},
     )
     assert played.status_code == 200, played.content
@@ -98,6 +100,6 @@ def play_and_rate(client: Client, participant: Participant, value=None):
     answers = {
         f"q_{q.key}": value for q in participant.study.questions.filter(audio=not trial.muted)
     }
-    response = client.post(reverse("studies:trial", args=[t, trial.seq]), answers)
+    response = client.post(reverse("participate:trial", args=[t, trial.seq]), answers)
     assert response.status_code == 302, response.content
     return trial

@@ -20,11 +20,11 @@ def test_participant_pages_on_a_locked_database_are_503_not_500(client, study, s
     participant = start(client, study)
     to_trials(client, participant)
     token = participant.token
-    trial_url = reverse("studies:trial", args=[token, 1])
+    trial_url = reverse("participate:trial", args=[token, 1])
     assert client.get(trial_url).status_code == 200
     trial = participant.trials.get(seq=1)
     watched(trial)
-    played = reverse("studies:trial_played", args=[token, 1])
+    played = reverse("participate:trial_played", args=[token, 1])
     seconds = {"play_seconds": trial.stimulus.duration}
     answers = {f"q_{q.key}": 4 for q in study.questions.filter(audio=not trial.muted)}
 

@@ -42,12 +42,14 @@ def test_a_server_error_on_a_participant_page_is_a_plain_500_in_debug(
         raise RuntimeError("secret internals")
 
     monkeypatch.setattr("studies.participant_views.participant_consent", broken)
-    response = client.post(reverse("studies:consent", args=[participant.token]), {"consent": "yes"})
+    response = client.post(
+        reverse("participate:consent", args=[participant.token]), {"consent": "yes"}
+    )
     assert response.status_code == 500
     assert not _developer_page(response.content)
     assert b"secret internals" not in response.content
     assert b"Something went wrong" in response.content
-    assert reverse("studies:resume", args=[participant.token]).encode() in response.content
+    assert reverse("participate:resume", args=[participant.token]).encode() in response.content
 
 
 def test_a_lost_csrf_cookie_lets_the_participant_go_on(label_project):
@@ -58,14 +60,16 @@ def test_a_lost_csrf_cookie_lets_the_participant_go_on(label_project):
     strict = Client(enforce_csrf_checks=True)
     strict.cookies = browser.cookies  # the session, without a CSRF cookie or token
     strict.cookies.pop("csrftoken", None)
-    response = strict.post(reverse("studies:trial", args=[participant.token, 1]), {"q_quality": 3})
+    response = strict.post(
+        reverse("participate:trial", args=[participant.token, 1]), {"q_quality": 3}
+    )
     assert response.status_code == 403
     assert b"This page has expired" in response.content
     assert (
         not _developer_page(response.content)
         and b"CSRF verification failed" not in response.content
     )
-    continue_link = reverse("studies:resume", args=[participant.token])
+    continue_link = reverse("participate:resume", args=[participant.token])
     assert f'href="{continue_link}"'.encode() in response.content
 
 

@@ -30,13 +30,13 @@ def test_start_stores_prolific_ids_and_consent_comes_first(client, study):
     assert participant.external_session_id == "sess7" and participant.stage == "consent"
     token = participant.token
     assert len(token) >= 32
-    consent = reverse("studies:consent", args=[token])
-    assert client.get(reverse("studies:resume", args=[token]))["Location"] == consent
+    consent = reverse("participate:consent", args=[token])
+    assert client.get(reverse("participate:resume", args=[token]))["Location"] == consent
     # Later pages send a participant who has not consented back to the consent page.
     for name in ("instructions", "demographics", "done"):
-        response = client.get(reverse(f"studies:{name}", args=[token]))
+        response = client.get(reverse(f"participate:{name}", args=[token]))
         assert response.status_code == 302 and response["Location"] == consent
-    assert client.get(reverse("studies:trial", args=[token, 1]))["Location"] == consent
+    assert client.get(reverse("participate:trial", args=[token, 1]))["Location"] == consent
     assert not participant.trials.exists()
     page = client.get(consent)
     assert page.status_code == 200 and b"I agree" in page.content
@@ -44,10 +44,10 @@ def test_start_stores_prolific_ids_and_consent_comes_first(client, study):
 
 def test_declining_consent_ends_without_a_code(client, study):
     participant = start(client, study)
-    client.post(reverse("studies:consent", args=[participant.token]), {"consent": "no"})
+    client.post(reverse("participate:consent", args=[participant.token]), {"consent": "no"})
     participant.refresh_from_db()
     assert participant.status == "declined" and participant.stage == "done"
-    page = client.get(reverse("studies:done", args=[participant.token]))
+    page = client.get(reverse("participate:done", args=[participant.token]))
     assert page.status_code == 200 and study.completion_code.encode() not in page.content
     assert not participant.trials.exists()
 
@@ -70,16 +70,16 @@ def test_playlist_is_assigned_after_the_demographics(client, study):
     for trial in trials:
         if trial.is_attention:
             assert 1 <= trial.expected_value <= 5
-    page = client.get(reverse("studies:resume", args=[participant.token]))
-    assert page["Location"] == reverse("studies:trial", args=[participant.token, 1])
+    page = client.get(reverse("participate:resume", args=[participant.token]))
+    assert page["Location"] == reverse("participate:trial", args=[participant.token, 1])
 
 
 def test_bad_demographics_are_asked_again(client, study):
     participant = start(client, study)
-    client.post(reverse("studies:consent", args=[participant.token]), {"consent": "yes"})
-    client.post(reverse("studies:instructions", args=[participant.token]))
+    client.post(reverse("participate:consent", args=[participant.token]), {"consent": "yes"})
+    client.post(reverse("participate:instructions", args=[participant.token]))
     response = client.post(
-        reverse("studies:demographics", args=[participant.token]),
+        reverse("participate:demographics", args=[participant.token]),
         {"age_range": "12-17", "gender": "man", "first_language": ""},
     )
     assert response.status_code == 400
@@ -91,7 +91,7 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     participant = start(client, study)
     to_trials(client, participant)
     trial = current(participant)
-    url = reverse("studies:trial", args=[participant.token, trial.seq])
+    url = reverse("participate:trial", args=[participant.token, trial.seq])
     page = client.get(url)
     assert page.status_code == 200 and b'class="ratings" disabled' in page.content
     progress = page.context["progress"]
@@ -101,7 +101,7 @@ def test_ratings_are_refused_before_the_clip_was_played(client, study):
     refused = client.post(url, {"q_quality": 3})
     assert refused.status_code == 409 and b"play the clip" in refused.content
     assert not Rating.objects.exists()
-    played = reverse("studies:trial_played", args=[participant.token, trial.seq])
+    played = reverse("participate:trial_played", args=[participant.token, trial.seq])
     short = client.post(played, {"play_seconds": 0.5})
     assert short.status_code == 409 and short.json()["error"]["code"] == "not_played"
     assert client.post(played, {"play_seconds": "x"}).json()["error"]["code"] == "invalid"
@@ -151,9 +151,9 @@ def test_a_reload_resumes_at_the_current_clip(study):
     assert second.seq == 2
     # A fresh browser with the same link lands on the same clip; the first is not offered again.
     again = Client()
-    resume = again.get(reverse("studies:resume", args=[participant.token]))
-    assert resume["Location"] == reverse("studies:trial", args=[participant.token, 2])
-    back = again.get(reverse("studies:trial", args=[participant.token, 1]))
+    resume = again.get(reverse("participate:resume", args=[participant.token]))
+    assert resume["Location"] == reverse("participate:trial", args=[participant.token, 2])
+    back = again.get(reverse("participate:trial", args=[participant.token, 1]))
     assert back["Location"] == resume["Location"]
     page = again.get(resume["Location"])
     assert page.context["trial"].pk == second.pk and b"Clip 2 of 5" in page.content
@@ -164,21 +164,23 @@ def test_a_later_or_unknown_clip_takes_no_rating_and_leads_back_to_the_current_o
     to_trials(client, participant)
     first, later = participant.trials.order_by("seq")[:2]
     token = participant.token
-    here = reverse("studies:trial", args=[token, first.seq])
-    ahead = reverse("studies:trial", args=[token, later.seq])
+    here = reverse("participate:trial", args=[token, first.seq])
+    ahead = reverse("participate:trial", args=[token, later.seq])
     # Even with the later clip played, its rating waits until the current one is rated.
     client.get(ahead)
     watched(later)
     played = client.post(
-        reverse("studies:trial_played", args=[token, later.seq]),
+        reverse("participate:trial_played", args=[token, later.seq]),
         {"play_seconds": later.stimulus.duration},
     )
     assert played.status_code == 200
     answers = {f"q_{q.key}": 3 for q in study.questions.all()}
     assert client.post(ahead, answers)["Location"] == here
-    assert client.post(reverse("studies:trial", args=[token, 99]), answers)["Location"] == here
+    assert client.post(reverse("participate:trial", args=[token, 99]), answers)["Location"] == here
     assert not Rating.objects.exists()
-    unknown = client.post(reverse("studies:trial_played", args=[token, 99]), {"play_seconds": 4.0})
+    unknown = client.post(
+        reverse("participate:trial_played", args=[token, 99]), {"play_seconds": 4.0}
+    )
     assert unknown.status_code == 404 and unknown.json()["error"]["code"] == "not_found"
 
 
@@ -190,7 +192,7 @@ def test_duplicate_prolific_ids_are_refused(study):
     assert refused.status_code == 409 and b"already taken part" in refused.content
     # The same browser clicking the link again resumes instead.
     again = first.get(reverse("studies:start", args=[study.slug]), {"PROLIFIC_PID": "SAME"})
-    assert again["Location"] == reverse("studies:resume", args=[participant.token])
+    assert again["Location"] == reverse("participate:resume", args=[participant.token])
     assert Participant.objects.filter(study=study).count() == 1
     # Without an external id every browser is a new participant, and the same browser resumes.
     anonymous = Client()
@@ -210,7 +212,7 @@ def test_the_same_person_in_a_second_browser_resumes_and_a_finished_one_sees_the
     phone = Client()
     page = phone.get(link, {"PROLIFIC_PID": "P2", "STUDY_ID": "ST", "SESSION_ID": "sess-77"})
     assert page.status_code == 409
-    resume = reverse("studies:resume", args=[participant.token])
+    resume = reverse("participate:resume", args=[participant.token])
     assert f'href="{resume}"' in page.content.decode()
     assert b"You have rated 1 of" in page.content
     assert phone.get(resume)["Location"].startswith(f"/s/{participant.token}/clip/")
@@ -230,7 +232,7 @@ def test_an_excluded_prolific_participant_is_told_to_return_the_study(client, st
     participant = start(client, study, pid="P3")
     to_trials(client, participant)
     _finish(client, participant, fail_attention=2)
-    page = client.get(reverse("studies:done", args=[participant.token]))
+    page = client.get(reverse("participate:done", args=[participant.token]))
     assert page.status_code == 200
     assert b'id="return-advice"' in page.content and b"Return submission" in page.content
 
@@ -281,11 +283,11 @@ def test_completion_shows_the_code(client, study):
     participant = _finish(client, participant)
     assert participant.status == "completed" and participant.finished_at
     assert Rating.objects.filter(trial__participant=participant).count() == 5
-    page = client.get(reverse("studies:resume", args=[participant.token]), follow=True)
+    page = client.get(reverse("participate:resume", args=[participant.token]), follow=True)
     assert page.context["code"] == study.completion_code
     assert study.completion_code.encode() in page.content
     # Nothing can be rated any more.
-    assert client.get(reverse("studies:trial", args=[participant.token, 1])).status_code == 302
+    assert client.get(reverse("participate:trial", args=[participant.token, 1])).status_code == 302
 
 
 def test_completion_redirects_with_the_code(client, label_project):
@@ -298,7 +300,7 @@ def test_completion_redirects_with_the_code(client, label_project):
     participant = start(client, study)
     to_trials(client, participant)
     _finish(client, participant)
-    response = client.get(reverse("studies:done", args=[participant.token]))
+    response = client.get(reverse("participate:done", args=[participant.token]))
     # The end page offers the redirect (and forwards by itself), with the code in view.
     assert response.status_code == 200
     url = "https://app.prolific.com/submissions/complete?cc=C0DE42"
@@ -317,7 +319,7 @@ def test_two_failed_attention_checks_exclude_politely(client, study):
     assert "2 attention checks" in participant.exclusion_reason
     failed = participant.trials.filter(is_attention=True, attention_passed=False)
     assert failed.count() == 2
-    page = client.get(reverse("studies:done", args=[participant.token]))
+    page = client.get(reverse("participate:done", args=[participant.token]))
     assert page.status_code == 200 and b"attention checks" in page.content
     assert study.completion_code.encode() not in page.content
     # Its unrated clips are free again for others.
@@ -350,7 +352,7 @@ def test_excluded_participants_get_the_screen_out_code_when_the_study_has_one(
     participant = start(client, study)
     to_trials(client, participant)
     _finish(client, participant, fail_attention=2)
-    page = client.get(reverse("studies:done", args=[participant.token]))
+    page = client.get(reverse("participate:done", args=[participant.token]))
     assert page.status_code == 200  # told first, not redirected away
     assert b"NOPAY1" in page.content and b"https://example.org/done?cc=NOPAY1" in page.content
 
@@ -365,7 +367,7 @@ def test_muted_and_sound_questions_split_a_clip_in_two_parts(client, label_proje
     assert len(trials) == (3 + 1) * 2
     assert [t.muted for t in trials[:2]] == [True, False]
     assert trials[0].stimulus == trials[1].stimulus and trials[1].position == 1
-    page = client.get(reverse("studies:trial", args=[participant.token, 1]))
+    page = client.get(reverse("participate:trial", args=[participant.token, 1]))
     assert b"part 1 of 2" in page.content and b"without sound" in page.content
     assert [q["key"] for q in page.context["questions"]] == ["human"]
     assert page.context["config"]["muted"] is True
@@ -435,7 +437,7 @@ def test_participant_requests_are_throttled(client, study, settings):
     response = client.get(reverse("studies:start", args=[study.slug]), {"PROLIFIC_PID": "t3"})
     assert response.status_code == 429
     participant = Participant.objects.get(external_id="t1")
-    url = reverse("studies:resume", args=[participant.token])
+    url = reverse("participate:resume", args=[participant.token])
     statuses = [client.get(url).status_code for _ in range(4)]
     assert statuses == [302, 302, 302, 429]
 
@@ -495,10 +497,10 @@ def test_participant_typed_fields_cannot_run_as_formulas_in_the_csv(label_projec
     pid = '=HYPERLINK("https://evil.example","x")'
     participant = start(browser, study, pid=pid, SESSION_ID="@SUM(1)")
     t = participant.token
-    browser.post(reverse("studies:consent", args=[t]), {"consent": "yes"})
-    browser.post(reverse("studies:instructions", args=[t]))
+    browser.post(reverse("participate:consent", args=[t]), {"consent": "yes"})
+    browser.post(reverse("participate:instructions", args=[t]))
     browser.post(
-        reverse("studies:demographics", args=[t]),
+        reverse("participate:demographics", args=[t]),
         {"age_range": "25-34", "gender": "woman", "first_language": "+cmd|' /C calc'!A0"},
     )
     _finish(browser, participant)

@@ -67,10 +67,12 @@ def test_participants_see_only_their_own_trials(study):
     b = start(bob, study, pid="bob")
     to_trials(alice, a)
     seq = a.trials.order_by("seq").first().seq
-    own = alice.get(reverse("studies:trial_media", args=[a.token, seq, "audio"]))
+    own = alice.get(reverse("participate:trial_media", args=[a.token, seq, "audio"]))
     assert own.status_code == 200 and own["Content-Type"] == "audio/x-wav"
     # Bob has no trials yet: his token gives nothing of Alice's; an unknown token is a 404.
-    assert bob.get(reverse("studies:trial_media", args=[b.token, seq, "audio"])).status_code == 404
+    assert (
+        bob.get(reverse("participate:trial_media", args=[b.token, seq, "audio"])).status_code == 404
+    )
     for name, args in (
         ("resume", []),
         ("consent", []),
@@ -78,14 +80,14 @@ def test_participants_see_only_their_own_trials(study):
         ("trial_media", [seq, "motion"]),
         ("done", []),
     ):
-        response = bob.get(reverse(f"studies:{name}", args=["not-a-token", *args]))
+        response = bob.get(reverse(f"participate:{name}", args=["not-a-token", *args]))
         assert response.status_code == 404, name
-    played = bob.post(reverse("studies:trial_played", args=[b.token, seq]), {"play_seconds": 2})
+    played = bob.post(reverse("participate:trial_played", args=[b.token, seq]), {"play_seconds": 2})
     assert played.status_code == 404 and played.json()["error"]["code"] == "not_found"
-    secret = reverse("studies:trial_media", args=[a.token, seq, "secret"])
+    secret = reverse("participate:trial_media", args=[a.token, seq, "secret"])
     assert alice.get(secret).status_code == 404
     # A participant's pages never carry the stimulus' method.
-    page = alice.get(reverse("studies:trial", args=[a.token, seq]))
+    page = alice.get(reverse("participate:trial", args=[a.token, seq]))
     assert page.status_code == 200
     for method in ("ground_truth", "mean_pose", "noisy"):
         assert method.encode() not in page.content
@@ -94,7 +96,7 @@ def test_participants_see_only_their_own_trials(study):
 def test_media_answer_byte_ranges(client, study):
     participant = start(client, study)
     to_trials(client, participant)
-    url = reverse("studies:trial_media", args=[participant.token, 1, "motion"])
+    url = reverse("participate:trial_media", args=[participant.token, 1, "motion"])
     partial = client.get(url, HTTP_RANGE="bytes=0-11")
     assert partial.status_code == 206 and b"".join(partial.streaming_content).__len__() == 12
 

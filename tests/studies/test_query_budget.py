@@ -20,16 +20,16 @@ def test_the_about_you_answers_draw_the_playlist_within_budget(
     client = Client()
     participant = start(client, study)
     token = participant.token
-    client.post(reverse("studies:consent", args=[token]), {"consent": "yes"})
-    client.post(reverse("studies:instructions", args=[token]))
+    client.post(reverse("participate:consent", args=[token]), {"consent": "yes"})
+    client.post(reverse("participate:instructions", args=[token]))
     # participant, BEGIN, participant locked, its answers, no playlist yet?, the clips, the
     # questions, the study locked, the clips' load, the trials, COMMIT, the first clip's number
     with django_assert_max_num_queries(12):
         answered = client.post(
-            reverse("studies:demographics", args=[token]),
+            reverse("participate:demographics", args=[token]),
             {"age_range": "25-34", "gender": "woman", "first_language": "English"},
         )
-    assert answered["Location"] == reverse("studies:trial", args=[token, 1])
+    assert answered["Location"] == reverse("participate:trial", args=[token, 1])
     assert participant.trials.count() == 5
 
 
