@@ -27,4 +27,7 @@ class ImportJobAdmin(admin.ModelAdmin):
     list_display = ("pk", "project", "status", "done", "total", "created_at")
 
 
-admin.site.register(Word)
+@admin.register(Word)
+class WordAdmin(admin.ModelAdmin):
+    list_display = ("text", "take", "index", "start", "end")
+    ordering = ("take", "index")

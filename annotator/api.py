@@ -236,7 +236,7 @@ def _detail(request: HttpRequest, assignment: Assignment) -> dict:
                 "peaks": media("peaks"),
             },
         },
-        "words": list(take.words.values("index", "start", "end", "text")),
+        "words": list(take.words.order_by("index").values("index", "start", "end", "text")),
         "labels": _labels(),
         "segments": [selectors.segment_payload(s) for s in segments.order_by("start", "end")],
     }

@@ -85,7 +85,6 @@ class Word(models.Model):
     text = models.CharField(max_length=200)
 
     class Meta:
-        ordering = ["take", "index"]
         constraints = [models.UniqueConstraint(fields=["take", "index"], name="one_word_per_index")]
 
     def __str__(self) -> str:
@@ -232,7 +231,6 @@ class Assignment(models.Model):
     submitted_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["project", "take", "started_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["project", "take", "rater"], name="one_assignment_per_rater_and_take"
@@ -271,7 +269,6 @@ class Segment(models.Model):
     updated_at = models.DateTimeField(auto_now=True)
 
     class Meta:
-        ordering = ["assignment", "start", "end"]
         indexes = [models.Index(fields=["assignment", "deleted", "start"])]
 
     def __str__(self) -> str:

@@ -144,7 +144,6 @@ def _segment_and_clash(
             start__lt=data.end - TOUCH_TOLERANCE_S,
             end__gt=data.start + TOUCH_TOLERANCE_S,
         )
-    # Not the default ordering, which joins the assignment, project and take.
     rows = list(Segment.objects.filter(wanted).order_by("start", "pk"))
     current = next((row for row in rows if row.pk == segment_id), None)
     clash = next((row for row in rows if row.pk != segment_id), None)
@@ -253,7 +252,11 @@ def assignment_problems(assignment: Assignment) -> list[dict]:
     """Return what blocks submitting: missing levels, classes or required keywords."""
     project = assignment.project
     problems = []
-    segments = assignment.segments.filter(deleted=False).prefetch_related("keywords")
+    segments = (
+        assignment.segments.filter(deleted=False)
+        .order_by("start", "end")
+        .prefetch_related("keywords")
+    )
     for segment in segments:
         if project.kind == AnnotationProject.Kind.SEMANTIC:
             if segment.level is None and not segment.flag:

@@ -87,7 +87,6 @@ def assignments_visible_to(user) -> QuerySet[Assignment]:
 
 def assignment_visible_to(user, assignment_id: int) -> Assignment | None:
     """Return the assignment if the user is its rater or staff, else None."""
-    # get(), not first(): first() sorts by the default ordering (the joined project and take).
     try:
         return assignments_visible_to(user).get(pk=assignment_id)
     except Assignment.DoesNotExist:

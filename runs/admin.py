@@ -12,4 +12,5 @@ class ModelRunAdmin(admin.ModelAdmin):
 @admin.register(ModelRunEvaluation)
 class ModelRunEvaluationAdmin(admin.ModelAdmin):
     list_display = ("pk", "run", "checkpoint", "status", "created_at")
+    ordering = ("run", "created_at")
     list_filter = ("status", "checkpoint")

@@ -96,7 +96,6 @@ class ModelRunEvaluation(WorkerExecution):
     finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["run", "created_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["run", "checkpoint"], name="one_evaluation_per_run_checkpoint"

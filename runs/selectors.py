@@ -84,7 +84,7 @@ def run_columns(run: ModelRun, active: ModelRun | None) -> list[EvaluationColumn
             run_id=run.pk,
         )
     ]
-    for evaluation in run.evaluations.all():
+    for evaluation in run.evaluations.order_by("created_at", "pk"):
         metrics = evaluation.metrics or {}
         other = dict(metrics.get("evaluated") or {})
         if other:

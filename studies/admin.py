@@ -6,6 +6,7 @@ from studies.models import Participant, Question, Rating, Stimulus, Study, Trial
 class QuestionInline(admin.TabularInline):
     model = Question
     extra = 0
+    ordering = ("order", "pk")
 
 
 @admin.register(Study)
@@ -19,6 +20,7 @@ class StudyAdmin(admin.ModelAdmin):
 @admin.register(Stimulus)
 class StimulusAdmin(admin.ModelAdmin):
     list_display = ("study", "method", "kind", "source_segment", "created_at")
+    ordering = ("study", "source_segment", "method")
     list_filter = ("study", "kind")
     search_fields = ("method", "source_segment")
     readonly_fields = ("uid", "metrics", "source_segment", "created_at")
@@ -33,6 +35,7 @@ class TrialInline(admin.TabularInline):
         "attention_passed", "shown_at", "played_at", "play_seconds", "rated_at",
     )  # fmt: skip
     readonly_fields = fields
+    ordering = ("seq",)
 
 
 @admin.register(Participant)
@@ -50,9 +53,11 @@ class ParticipantAdmin(admin.ModelAdmin):
     search_fields = ("external_id", "external_session_id")
     readonly_fields = ("token", "started_at")
     inlines = [TrialInline]
+    ordering = ("study", "started_at")
 
 
 @admin.register(Rating)
 class RatingAdmin(admin.ModelAdmin):
     list_display = ("trial", "question", "value", "created_at")
+    ordering = ("trial__participant", "trial__seq", "question__order", "question")
     list_filter = ("question__study",)

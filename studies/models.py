@@ -127,7 +127,6 @@ class Question(models.Model):
     order = models.PositiveSmallIntegerField(default=0)
 
     class Meta:
-        ordering = ["study", "order", "pk"]
         constraints = [
             models.UniqueConstraint(fields=["study", "key"], name="question_key_once_per_study")
         ]
@@ -181,7 +180,6 @@ class Stimulus(models.Model):
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:
-        ordering = ["study", "source_segment", "method"]
         verbose_name_plural = "stimuli"
         constraints = [
             models.UniqueConstraint(
@@ -233,7 +231,6 @@ class StimulusGeneration(WorkerExecution):
     finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["study", "created_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["study", "method", "source_segment"],
@@ -300,7 +297,6 @@ class Participant(models.Model):
     last_seen_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["study", "started_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["study", "external_id"],
@@ -336,7 +332,6 @@ class Trial(models.Model):
     rated_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["participant", "seq"]
         constraints = [
             models.UniqueConstraint(fields=["participant", "seq"], name="trial_seq_once"),
             models.UniqueConstraint(
@@ -358,7 +353,6 @@ class Rating(models.Model):
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:
-        ordering = ["trial", "question"]
         constraints = [
             models.UniqueConstraint(fields=["trial", "question"], name="one_rating_per_question")
         ]

@@ -196,7 +196,7 @@ def instructions(request: HttpRequest, participant: Participant) -> HttpResponse
         "participant": participant,
         "study": study,
         "clips": study.clips_per_participant + study.attention_checks,
-        "questions": study.questions.all(),
+        "questions": study.questions.order_by("order", "pk"),
     }
     return render(request, "studies/instructions.html", context)
 

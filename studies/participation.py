@@ -152,7 +152,6 @@ def participant_start(
 
 
 def _participant_with(study: Study, external_id: str) -> Participant | None:
-    # get(), not first(): first() sorts by the default ordering, which joins the study.
     try:
         return Participant.objects.get(study=study, external_id=external_id)
     except Participant.DoesNotExist:
@@ -230,7 +229,7 @@ def stimulus_load(
     """
     now = now or timezone.now()
     if stimulus_ids is None:
-        stimulus_ids = study.stimuli.order_by().values_list("pk", flat=True)
+        stimulus_ids = study.stimuli.values_list("pk", flat=True)
     rated = Q(rated_at__isnull=False) & ~Q(participant__status=Participant.Status.EXCLUDED)
     leased = Q(
         rated_at__isnull=True,
@@ -242,7 +241,6 @@ def stimulus_load(
     counted = (
         Trial.objects.filter(participant__study=study, is_attention=False, part=0)
         .filter(rated | leased)
-        .order_by()
         .values_list("stimulus_id")
         .annotate(load=Count("pk"))
     )
@@ -275,7 +273,7 @@ def playlist_assign(*, participant: Participant, now=None) -> list[Trial]:
         study = participant.study
         # Read before the study's lock, which every arriving participant waits for: the clips
         # and the questions (which cannot change once anyone has started, services.question_add).
-        # In the default ordering without its first key (the study), which would join the study.
+        # By segment, then method: the order the playlist draws from.
         stimuli = list(
             study.stimuli.order_by("source_segment", "method", "pk").values_list(
                 "pk", "method", "source_segment"
@@ -408,7 +406,9 @@ def trial_play_record(*, participant: Participant, seq: int, play_seconds: float
 
 def trial_questions(trial: Trial) -> list[Question]:
     """Return the questions asked on a trial: those whose sound setting matches its part."""
-    return list(trial.participant.study.questions.filter(audio=not trial.muted))
+    return list(
+        trial.participant.study.questions.filter(audio=not trial.muted).order_by("order", "pk")
+    )
 
 
 class RatingOutcome(NamedTuple):

@@ -78,7 +78,6 @@ def study_methods(study: Study) -> list[dict]:
 
 def participant_by_token(token: str) -> Participant | None:
     """Return the participant this token addresses (None for an unknown token)."""
-    # get(), not first(): first() sorts by the default ordering, which joins the study again.
     try:
         return Participant.objects.select_related("study").get(token=token)
     except Participant.DoesNotExist:
@@ -95,10 +94,8 @@ def participant_trial(participant: Participant, seq: int) -> Trial | None:
 
 def participant_progress(participant: Participant) -> dict:
     """Return {clips, rated_clips, parts}: clip count, clips fully rated, trials per position."""
-    rows = (
-        participant.trials.order_by()  # the default ordering would join the participant and study
-        .values("position")
-        .annotate(open=Count("pk", filter=Q(rated_at__isnull=True)), parts=Count("pk"))
+    rows = participant.trials.values("position").annotate(
+        open=Count("pk", filter=Q(rated_at__isnull=True)), parts=Count("pk")
     )
     return {
         "clips": len(rows),
@@ -170,7 +167,6 @@ def study_fast_plays(study: Study) -> dict[int, int]:
             participant__study=study,
             play_wall_seconds__lt=F("stimulus__end") - F("stimulus__start"),
         )
-        .order_by()
         .values("participant_id")
         .annotate(n=Count("pk"))
     )
@@ -211,7 +207,11 @@ def study_rating_rows(study: Study, *, include_attention: bool = True) -> list[R
             value=r.value,
         )
         for r in ratings.order_by(
-            "trial__participant__started_at", "trial__participant_id", "trial__seq", "question"
+            "trial__participant__started_at",
+            "trial__participant_id",
+            "trial__seq",
+            "question__order",
+            "question_id",
         )
     ]
 

@@ -65,7 +65,7 @@ def study_detail(request: HttpRequest, slug: str) -> HttpResponse:
     start_url = request.build_absolute_uri(reverse("studies:start", args=[study.slug]))
     context = {
         "study": study,
-        "questions": study.questions.all(),
+        "questions": study.questions.order_by("order", "pk"),
         "stimuli": selectors.study_stimuli(study),
         "generations": study.stimulus_generations.select_related("take", "stimulus").order_by(
             "-created_at"
