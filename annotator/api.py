@@ -16,10 +16,10 @@ from ninja import Field, Router, Schema
 from pydantic import ConfigDict
 
 from annotator import selectors
-from annotator.assignment import assignment_next, assignment_submit
-from annotator.leases import assignment_lease_renew
 from annotator.models import Assignment
-from annotator.segments import (
+from annotator.services.assignments import assignment_next, assignment_submit
+from annotator.services.leases import assignment_lease_renew
+from annotator.services.segments import (
     AssignmentReadOnly,
     SegmentData,
     segment_delete,

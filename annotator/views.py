@@ -21,7 +21,22 @@ from django.urls import reverse
 from django.views.decorators.http import require_POST
 
 from annotator import selectors
-from annotator.assignment import (
+from annotator.forms import RaterInviteForm, TakeUploadForm
+from annotator.models import AnnotationProject, Assignment, ImportJob, TakeFile
+from annotator.selectors.agreement import (
+    DEFAULT_RESAMPLES,
+    counts_text,
+    interval_text,
+    project_agreement_report_cached,
+)
+from annotator.selectors.annotations import project_annotations
+from annotator.services import (
+    import_job_create,
+    import_jobs_recover,
+    project_annotators_add,
+    project_get_or_create,
+)
+from annotator.services.assignments import (
     assignment_gold_start,
     assignment_next,
     assignment_reassign,
@@ -29,24 +44,9 @@ from annotator.assignment import (
     assignment_reopen,
     project_take_gold_set,
 )
-from annotator.forms import RaterInviteForm, TakeUploadForm
-from annotator.label_export import ExportError, labels_export
-from annotator.models import AnnotationProject, Assignment, ImportJob, TakeFile
-from annotator.onboarding import rater_join, raters_invite
-from annotator.project_agreement import (
-    DEFAULT_RESAMPLES,
-    counts_text,
-    interval_text,
-    project_agreement_report_cached,
-)
-from annotator.ratings import project_ratings
-from annotator.segments import AssignmentReadOnly
-from annotator.services import (
-    import_job_create,
-    import_jobs_recover,
-    project_annotators_add,
-    project_get_or_create,
-)
+from annotator.services.label_export import ExportError, labels_export
+from annotator.services.onboarding import rater_join, raters_invite
+from annotator.services.segments import AssignmentReadOnly
 from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
 from common.http_ranges import ranged_file_response
 from common.spreadsheet import csv_writer
@@ -369,7 +369,7 @@ def project_agreement(request: HttpRequest, slug: str) -> HttpResponse:
 def take_agreement(request: HttpRequest, slug: str, stem: str) -> HttpResponse:
     project = get_object_or_404(AnnotationProject, slug=slug)
     take = get_object_or_404(project.takes, stem=stem)
-    (ratings,) = project_ratings(project, take=take)
+    (ratings,) = project_annotations(project, take=take)
     if project.kind == AnnotationProject.Kind.SEMANTIC:
         fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames).score
     else:

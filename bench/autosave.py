@@ -36,7 +36,7 @@ django.setup()
 from django.core.management import call_command
 from django.contrib.auth import get_user_model
 from annotator.services import project_get_or_create, takes_import_dir, project_annotators_add
-from annotator.assignment import assignment_next
+from annotator.services.assignments import assignment_next
 from core_model.demo import make_demo_data
 data = os.path.join(os.environ["GESTURELAB_VAR_DIR"], "data")
 make_demo_data(data, takes=1, seconds=60, seed=3)

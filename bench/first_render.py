@@ -5,7 +5,7 @@
 Builds a realistic take in a temporary GESTURELAB_VAR_DIR: `make_demo_data` (one 600 s BEAT
 take: 120 fps BVH, 16 kHz WAV, TextGrid words) imported with `manage.py import_takes` (which
 prepares the 30 fps playback motion), and a rater's assignment with 200 segments written
-through `annotator.segments.segment_put` (levels, flags, keywords on the words they cover).
+through `annotator.services.segments.segment_put` (levels, flags, keywords on the words they cover).
 The deployment server (gunicorn, debug off, static files collected and served by WhiteNoise)
 runs on a loopback port; Debian's Chromium opens `/annotate/<id>/` logged in as the rater.
 
@@ -60,9 +60,9 @@ import django
 django.setup()
 import numpy as np
 from django.contrib.auth import get_user_model
-from annotator.assignment import assignment_next
+from annotator.services.assignments import assignment_next
 from annotator.models import AnnotationProject, Word
-from annotator.segments import SegmentData, segment_put
+from annotator.services.segments import SegmentData, segment_put
 from annotator.services import project_annotators_add
 
 project = AnnotationProject.objects.get(slug="first-render")

@@ -70,7 +70,7 @@ from django.contrib.auth import get_user_model
 from django.contrib.auth.hashers import make_password
 from django.contrib.sessions.backends.db import SessionStore
 from django.core.management import call_command
-from annotator.assignment import assignment_next
+from annotator.services.assignments import assignment_next
 from annotator.models import AnnotationProject
 from annotator.services import project_annotators_add
 

@@ -20,8 +20,8 @@ from django.db import transaction
 from django.test import Client
 from django.urls import URLPattern, URLResolver, get_resolver, resolve, reverse
 
-from annotator.assignment import assignment_next
 from annotator.models import ImportJob
+from annotator.services.assignments import assignment_next
 from runs.models import ModelRun
 from studies.models import StimulusGeneration
 from tests.annotator.factories import make_project, make_rater, put_segment

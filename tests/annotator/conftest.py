@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from annotator.assignment import assignment_next
+from annotator.services.assignments import assignment_next
 from tests.annotator.factories import make_project, make_rater
 
 

@@ -7,8 +7,8 @@ import uuid
 from django.contrib.auth import get_user_model
 
 from annotator.models import AnnotationProject
-from annotator.segments import SegmentData, segment_put
 from annotator.services import project_annotators_add, project_get_or_create, takes_import_dir
+from annotator.services.segments import SegmentData, segment_put
 
 
 def make_project(demo_dir, *, slug="p", kind="semantic", **settings) -> AnnotationProject:

@@ -60,9 +60,9 @@ def test_a_project_without_annotations_says_so(client, demo_dir):
 def test_the_report_is_computed_once_per_state_of_the_labels(client, rated, monkeypatch):
     from django.core.cache import cache
 
-    from annotator import project_agreement
-    from annotator.assignment import assignment_reopen
     from annotator.models import Assignment
+    from annotator.selectors import agreement as project_agreement
+    from annotator.services.assignments import assignment_reopen
 
     cache.clear()
     computed = []
@@ -96,9 +96,9 @@ def test_the_report_is_computed_once_per_state_of_the_labels(client, rated, monk
 @pytest.fixture
 def like_the_demo(demo_dir):
     """Two raters (rater_b, rater_c) and rater_a's labels of the first take as staff gold."""
-    from annotator.assignment import project_take_gold_set
-    from annotator.label_import import labels_import
     from annotator.models import Assignment
+    from annotator.services.assignments import project_take_gold_set
+    from annotator.services.label_import import labels_import
 
     project = make_project(demo_dir, slug="demo", kind="semantic")
     import_rater_labels(project, demo_dir, ("rater_b", "rater_c"))
@@ -121,7 +121,7 @@ def test_measures_are_named_with_n_and_the_page_resamples_like_the_command(clien
 
     from django.core.management import call_command
 
-    from annotator.project_agreement import DEFAULT_RESAMPLES, DEFAULT_SEED
+    from annotator.selectors.agreement import DEFAULT_RESAMPLES, DEFAULT_SEED
 
     client.force_login(make_rater("boss", staff=True))
     response = client.get(reverse("annotator:project_agreement", args=["sem"]))
@@ -147,8 +147,8 @@ def test_measures_are_named_with_n_and_the_page_resamples_like_the_command(clien
 def test_two_raters_say_what_the_bars_mean_and_gold_agreement_is_shown(client, like_the_demo):
     from sklearn.metrics import cohen_kappa_score
 
-    from annotator.qualification import QUALIFICATION_FPS
-    from annotator.ratings import segments_as_arrays
+    from annotator.selectors.annotations import segments_as_arrays
+    from annotator.services.qualification import QUALIFICATION_FPS
     from core_model.labels import fusion
 
     project, first = like_the_demo

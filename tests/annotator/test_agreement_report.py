@@ -10,7 +10,7 @@ import pytest
 from django.core.management import CommandError, call_command
 
 from annotator.models import Qualification
-from annotator.ratings import project_ratings
+from annotator.selectors.annotations import project_annotations
 from core_model.labels import agreement, fusion
 from tests.annotator.factories import import_rater_labels, make_project
 
@@ -53,7 +53,7 @@ def test_pooled_emotion_numbers_equal_the_core_functions_on_the_label_matrices(d
     report = _json("emo")
     matrices = [
         fusion.label_matrix(r.segments, n_frames=r.n_frames, fps=15.0)
-        for r in project_ratings(project)
+        for r in project_annotations(project)
     ]
     stats = agreement.pool(
         agreement.nominal_stats(m, n_classes=8, raters=["rater_a", "rater_b", "rater_c"])
@@ -123,7 +123,7 @@ def test_text_output_and_unknown_project(demo_dir):
 def test_every_measure_is_named_with_its_direction_and_n(demo_dir):
     project = _rated(demo_dir, "sem", "semantic")
     report = _json("sem")
-    frames = sum(r.n_frames for r in project_ratings(project))
+    frames = sum(r.n_frames for r in project_annotations(project))
     measures = report["measures"]
     assert set(measures) == set(report["pooled"])
     for key, measure in measures.items():
@@ -149,7 +149,7 @@ def test_every_measure_is_named_with_its_direction_and_n(demo_dir):
             2 * n["matched_segment_pairs"] / n["segments"]
         )
     segments = sum(
-        len(s) for r in project_ratings(project) for s in r.segments
+        len(s) for r in project_annotations(project) for s in r.segments
     )  # each rater's segments meet the two other raters
     assert measures["segment_f1_iou50"]["n"]["segments"] == 2 * segments
     assert (
@@ -205,7 +205,7 @@ def test_per_rater_intervals_resample_takes_like_a_plain_bootstrap(demo_dir):
     raters = ["rater_a", "rater_b", "rater_c"]
     report = _json("sem", "--seed", "5")
     per_take = []
-    for r in project_ratings(project):
+    for r in project_annotations(project):
         levels = fusion.label_matrix(r.segments, n_frames=r.n_frames, fps=15.0, fill=0)
         per_take.append(_plurality_confusions((levels >= 1).astype(int), 2))
     rng = np.random.default_rng(5)
@@ -239,7 +239,7 @@ def test_text_output_names_measures_with_n_and_intervals(demo_dir):
 
 
 def test_stacked_and_take_by_take_resampling_give_the_same_intervals(demo_dir, monkeypatch):
-    from annotator import project_agreement
+    from annotator.selectors import agreement as project_agreement
 
     project = _rated(demo_dir, "sem", "semantic")
     stacked = project_agreement.project_agreement_report(project, resamples=40, seed=2)

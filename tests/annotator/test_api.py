@@ -9,8 +9,8 @@ import pytest
 from django.test import Client
 from django.urls import reverse
 
-from annotator.assignment import assignment_next
 from annotator.models import Segment
+from annotator.services.assignments import assignment_next
 from tests.annotator.factories import make_rater
 
 pytestmark = pytest.mark.django_db

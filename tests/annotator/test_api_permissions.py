@@ -8,8 +8,8 @@ import uuid
 import pytest
 from django.test import Client
 
-from annotator.assignment import assignment_next
 from annotator.models import Segment
+from annotator.services.assignments import assignment_next
 from tests.annotator.factories import make_project, make_rater, put_segment
 
 pytestmark = pytest.mark.django_db

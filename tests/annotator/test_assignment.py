@@ -9,7 +9,8 @@ import pytest
 from django.db import close_old_connections, connection
 from django.utils import timezone
 
-from annotator.assignment import (
+from annotator.models import Assignment, Qualification
+from annotator.services.assignments import (
     assignment_gold_start,
     assignment_next,
     assignment_reassign,
@@ -17,8 +18,7 @@ from annotator.assignment import (
     assignment_submit,
     project_take_gold_set,
 )
-from annotator.leases import LeaseLost
-from annotator.models import Assignment, Qualification
+from annotator.services.leases import LeaseLost
 from tests.annotator.factories import make_project, make_rater, put_segment
 
 pytestmark = pytest.mark.django_db

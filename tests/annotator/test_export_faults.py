@@ -53,7 +53,7 @@ def test_an_interrupted_labels_export_with_media_leaves_no_folder(rated, exports
         (work / f"{take.stem}.bvh").write_text("HIERARCHY\n")  # half a copy
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("annotator.label_export._copy_media", interrupted)
+    monkeypatch.setattr("annotator.services.label_export._copy_media", interrupted)
     with pytest.raises(KeyboardInterrupt):
         call_command("export_labels", "sem", str(exports / "out"), "--with-media")
     assert list(exports.iterdir()) == []
@@ -96,7 +96,7 @@ def test_an_interrupted_via3_export_keeps_the_previous_file(rated, exports, monk
 def test_an_interrupted_elan_export_writes_no_take_or_keeps_the_previous_files(
     rated, exports, monkeypatch
 ):
-    from annotator import interchange
+    from annotator.services import interchange
 
     out = exports / "eaf"
     call_command("export_eaf", "sem", str(out), stdout=io.StringIO())

@@ -23,8 +23,8 @@ from django.db import connection
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from annotator.assignment import assignment_next
 from annotator.models import Assignment, Segment
+from annotator.services.assignments import assignment_next
 from config.api import api
 from tests.annotator.factories import make_project, make_rater, put_segment
 

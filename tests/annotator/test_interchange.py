@@ -8,8 +8,8 @@ import json
 import pytest
 from django.core.management import CommandError, call_command
 
-from annotator.interchange import via3_export
 from annotator.models import AnnotationProject, Assignment
+from annotator.services.interchange import via3_export
 from tests.annotator.factories import make_project
 
 pytestmark = pytest.mark.django_db

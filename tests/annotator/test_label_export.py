@@ -12,9 +12,9 @@ import pytest
 from django.core.management import CommandError, call_command
 from django.urls import reverse
 
-from annotator.label_export import GestureRow, read_gestures, write_gestures
 from annotator.models import Take
-from annotator.ratings import project_ratings
+from annotator.selectors.annotations import project_annotations
+from annotator.services.label_export import GestureRow, read_gestures, write_gestures
 from core_model.formats import SEM_LEVEL_LABELS, read_emo, read_sem
 from core_model.labels import fusion
 from tests.annotator.factories import import_rater_labels, make_project, make_rater
@@ -134,7 +134,7 @@ def test_an_interrupted_export_leaves_nothing_behind(rated, tmp_path, monkeypatc
             raise OSError("disk full")
         return real_save(*args, **kwargs)
 
-    monkeypatch.setattr("annotator.label_export.np.save", failing_save)
+    monkeypatch.setattr("annotator.services.label_export.np.save", failing_save)
     with pytest.raises(OSError):
         call_command("export_labels", "sem", str(tmp_path / "out"), stdout=io.StringIO())
     assert not [p for p in tmp_path.iterdir() if "partial" in p.name]
@@ -171,7 +171,7 @@ def test_the_gesture_list_has_one_row_per_consensus_gesture_and_reads_back(rated
     semantic, _ = rated
     fps = 30.0
     cut_rows = gestures = 0
-    for ratings in project_ratings(semantic, fps=fps):
+    for ratings in project_annotations(semantic, fps=fps):
         stem = ratings.take.stem
         words = dict(Take.objects.get(stem=stem).words.values_list("index", "text"))
         rows = read_gestures(out / "gestures" / f"{stem}.csv")

@@ -8,8 +8,8 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.core.management import CommandError, call_command
 
-from annotator.label_import import keyword_occurrence
 from annotator.models import Assignment, Segment
+from annotator.services.label_import import keyword_occurrence
 from core_model.formats import read_emo, read_sem
 from tests.annotator.factories import make_project
 

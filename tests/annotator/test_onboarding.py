@@ -10,8 +10,8 @@ from django.contrib.auth import authenticate, get_user_model
 from django.test import Client
 from django.urls import reverse
 
-from annotator.assignment import assignment_submit
 from annotator.models import Assignment, RaterProfile
+from annotator.services.assignments import assignment_submit
 from tests.annotator.factories import make_project, make_rater, put_segment
 
 pytestmark = pytest.mark.django_db
@@ -132,7 +132,7 @@ def test_an_overlong_or_control_character_id_gets_a_page_not_a_500(demo_dir):
 
 
 def test_a_first_visit_that_loses_the_race_joins_the_winners_account(demo_dir, monkeypatch):
-    from annotator import onboarding
+    from annotator.services import onboarding
 
     project = make_project(demo_dir)
     winner = onboarding.rater_join(project=project, source="prolific", external_id="p9")

@@ -6,14 +6,14 @@ import pytest
 from django.contrib.auth import get_user_model
 from django.urls import reverse
 
-from annotator.assignment import (
+from annotator.models import Assignment, Take
+from annotator.services import project_annotators_add, project_get_or_create, takes_import_dir
+from annotator.services.assignments import (
     assignment_gold_start,
     assignment_next,
     assignment_submit,
     project_take_gold_set,
 )
-from annotator.models import Assignment, Take
-from annotator.services import project_annotators_add, project_get_or_create, takes_import_dir
 from tests.annotator.factories import put_segment
 
 pytestmark = pytest.mark.django_db

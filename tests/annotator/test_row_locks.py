@@ -12,8 +12,8 @@ import uuid
 import pytest
 from django.db import transaction
 
-from annotator.assignment import assignment_next, assignment_reopen, assignment_submit
-from annotator.segments import SegmentData, segment_delete, segment_put
+from annotator.services.assignments import assignment_next, assignment_reopen, assignment_submit
+from annotator.services.segments import SegmentData, segment_delete, segment_put
 from tests.annotator.factories import make_project, make_rater, put_segment
 from tests.locks import postgres_only, rows_locked
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from django.urls import reverse
 
-from annotator.assignment import assignment_next, assignment_submit
 from annotator.models import Assignment, ProjectTake
+from annotator.services.assignments import assignment_next, assignment_submit
 from tests.annotator.factories import make_project, make_rater, put_segment
 
 pytestmark = pytest.mark.django_db

@@ -8,7 +8,7 @@ import re
 import pytest
 from playwright.sync_api import expect
 
-from annotator.label_import import labels_import
+from annotator.services.label_import import labels_import
 from studies.models import Participant
 from tests.annotator.factories import make_project
 from tests.studies.factories import make_study

@@ -11,8 +11,8 @@ import pytest
 from django.db import OperationalError
 from django.test import RequestFactory
 
-from annotator.assignment import assignment_next
 from annotator.models import Segment
+from annotator.services.assignments import assignment_next
 from common.busy import server_error
 from tests.annotator.factories import make_project, make_rater
 from tests.busy import assert_busy, backend_write_lock, short_timeout, sqlite_write_lock

@@ -65,7 +65,7 @@ def test_pages_send_the_security_headers(client):
 
 @pytest.mark.django_db
 def test_the_tools_import_map_carries_the_nonce_of_the_policy(client, demo_dir):
-    from annotator.assignment import assignment_next
+    from annotator.services.assignments import assignment_next
     from tests.annotator.factories import make_project, make_rater
 
     project = make_project(demo_dir)

@@ -56,7 +56,9 @@ def test_a_run_whose_worker_process_is_gone_is_queued_to_resume(
     project, active, django_capture_on_commit_callbacks, monkeypatch
 ):
     enqueued = []
-    monkeypatch.setattr("runs.services.model_run_enqueue", lambda **kw: enqueued.append(kw))
+    monkeypatch.setattr(
+        "runs.services.model_runs.model_run_enqueue", lambda **kw: enqueued.append(kw)
+    )
     run = _running_run(
         project, worker=f"{socket.gethostname()}:{dead_pid()}", progress={"epoch": 3}
     )
@@ -106,7 +108,7 @@ def test_after_the_last_resume_the_run_fails_with_the_reason_and_the_page_says_s
 
 @pytest.mark.django_db
 def test_staff_recover_a_stale_run_from_its_page(project, active, client, monkeypatch):
-    monkeypatch.setattr("runs.services.model_run_enqueue", lambda **kw: None)
+    monkeypatch.setattr("runs.services.model_runs.model_run_enqueue", lambda **kw: None)
     run = _running_run(project, worker="elsewhere:4")
     ModelRun.objects.filter(pk=run.pk).update(heartbeat_at=timezone.now() - timedelta(hours=1))
     client.force_login(make_rater("boss", staff=True))
@@ -182,7 +184,7 @@ def test_an_evaluation_whose_worker_is_gone_is_queued_again_on_its_runs_queue(
 
     enqueued = []
     monkeypatch.setattr(
-        "runs.services.model_run_evaluation_enqueue", lambda **kw: enqueued.append(kw)
+        "runs.services.model_runs.model_run_evaluation_enqueue", lambda **kw: enqueued.append(kw)
     )
     evaluation = ModelRunEvaluation.objects.create(
         run=active,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from annotator.label_import import labels_import
+from annotator.services.label_import import labels_import
 from tests.annotator.factories import make_project
 from tests.studies.factories import make_study
 

@@ -10,7 +10,7 @@ import pytest
 from django.db import transaction
 from django.test import Client
 
-from studies.participation import participant_current_trial, trial_play_record, trial_rate
+from studies.services.participation import participant_current_trial, trial_play_record, trial_rate
 from tests.locks import postgres_only, rows_locked
 from tests.studies.factories import start, to_trials, watched
 

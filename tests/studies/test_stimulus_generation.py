@@ -15,7 +15,6 @@ from django.utils import timezone
 
 from runs.models import ModelRun
 from runs.services import model_run_create
-from studies import services
 from studies.models import Stimulus, StimulusGeneration
 from studies.services import (
     question_add,
@@ -24,6 +23,7 @@ from studies.services import (
     study_create,
     study_open,
 )
+from studies.services import setup as services
 from tests.annotator.factories import make_rater
 from tests.workers import dead_pid
 

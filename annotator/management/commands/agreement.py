@@ -7,7 +7,7 @@ import json
 from django.core.management.base import BaseCommand, CommandError
 
 from annotator.models import AnnotationProject
-from annotator.project_agreement import (
+from annotator.selectors.agreement import (
     DEFAULT_RESAMPLES,
     DEFAULT_SEED,
     counts_text,

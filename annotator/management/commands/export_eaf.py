@@ -6,8 +6,8 @@ from pathlib import Path
 
 from django.core.management.base import BaseCommand, CommandError
 
-from annotator.interchange import eaf_export
 from annotator.models import AnnotationProject
+from annotator.services.interchange import eaf_export
 from core_model.atomic import atomic_files_in
 
 

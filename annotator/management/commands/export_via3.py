@@ -7,9 +7,9 @@ from pathlib import Path
 
 from django.core.management.base import BaseCommand, CommandError
 
-from annotator.interchange import via3_export
-from annotator.label_import import LabelImportError
 from annotator.models import AnnotationProject
+from annotator.services.interchange import via3_export
+from annotator.services.label_import import LabelImportError
 from core_model.atomic import atomic_file
 
 

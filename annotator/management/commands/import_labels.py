@@ -6,8 +6,8 @@ from pathlib import Path
 
 from django.core.management.base import BaseCommand, CommandError
 
-from annotator.label_import import LabelImportError, labels_import
 from annotator.models import AnnotationProject
+from annotator.services.label_import import LabelImportError, labels_import
 
 
 class Command(BaseCommand):

@@ -11,12 +11,13 @@ from django.contrib.auth import get_user_model
 from django.core.management import call_command
 from django.core.management.base import BaseCommand, CommandError
 
-from annotator.assignment import assignment_next, project_take_gold_set
-from annotator.label_import import labels_import
 from annotator.models import Assignment, ProjectTake
 from annotator.services import (
+    assignment_next,
+    labels_import,
     project_annotators_add,
     project_get_or_create,
+    project_take_gold_set,
     takes_import_dir,
     user_create_with_password,
 )

@@ -11,7 +11,7 @@ from core_model.labels import fusion
 
 
 @dataclass
-class TakeRatings:
+class TakeAnnotations:
     take: Take
     raters: list[str]
     segments: list[fusion.Segments]
@@ -33,9 +33,9 @@ def segments_as_arrays(rows: list[Segment], *, semantic: bool) -> fusion.Segment
     )
 
 
-def project_ratings(
+def project_annotations(
     project: AnnotationProject, *, fps: float = 15.0, take: Take | None = None
-) -> list[TakeRatings]:
+) -> list[TakeAnnotations]:
     """Return, per take, the counted raters' segments: submitted work, qualified, not excluded.
 
     A rater with a qualification record counts only once it passed; raters imported from BEAT
@@ -68,7 +68,7 @@ def project_ratings(
     for each in takes:
         rated = by_take.get(each.pk, [])
         result.append(
-            TakeRatings(
+            TakeAnnotations(
                 take=each,
                 raters=[a.rater.username for a in rated],
                 segments=[segments_as_arrays(a.live_segments, semantic=semantic) for a in rated],

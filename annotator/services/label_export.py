@@ -15,8 +15,8 @@ import numpy as np
 from django.utils import timezone
 
 from annotator.models import AnnotationProject, Take, TakeFile
-from annotator.project_agreement import project_agreement_report
-from annotator.ratings import project_ratings
+from annotator.selectors.agreement import project_agreement_report
+from annotator.selectors.annotations import project_annotations
 from annotator.take_sources import file_sha256
 from common.errors import DomainError
 from common.spreadsheet import csv_writer, spreadsheet_text
@@ -261,7 +261,7 @@ def labels_export(
     try:
         takes: dict[str, dict] = {}
         for project in projects:
-            for ratings in project_ratings(project, fps=fps):
+            for ratings in project_annotations(project, fps=fps):
                 if not ratings.raters:
                     continue
                 entry = takes.setdefault(

@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 from django.db import transaction
 from django.db.models import Q
 
-from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
 from annotator.selectors import assignments_visible_to, segment_payload
+from annotator.services.leases import assignment_lease_check, assignment_lease_renew
 from common.errors import DomainError
 
 # Segment edges are stored at millisecond resolution (DESIGN §3).

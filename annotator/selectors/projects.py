@@ -14,9 +14,7 @@ from annotator.models import (
     Take,
     TakeFile,
 )
-
-# Part of the public surface other apps import (annotator's internals are not).
-from annotator.ratings import project_ratings as project_ratings  # noqa: E402
+from annotator.selectors.annotations import segments_as_arrays
 from core_model.labels import fusion
 
 
@@ -69,7 +67,6 @@ def take_file_for_user(*, user, take_id: int, kind: str) -> TakeFile | None:
 
 def assignment_segment_arrays(assignment: Assignment) -> fusion.Segments:
     """Return an assignment's live segments as fusion arrays (level or emotion, keyword ids)."""
-    from annotator.ratings import segments_as_arrays
 
     rows = list(
         assignment.segments.filter(deleted=False)

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 from django.core.cache import caches
 
-from annotator import selectors
 from annotator.models import AnnotationProject, Assignment, ProjectTake, Qualification
-from annotator.qualification import QUALIFICATION_FPS, gold_agreement, gold_score
-from annotator.ratings import TakeRatings, project_ratings
+from annotator.selectors import projects as selectors
+from annotator.selectors.annotations import TakeAnnotations, project_annotations
+from annotator.selectors.gold import QUALIFICATION_FPS, gold_agreement, gold_score
 from core_model.formats import EMOTION_NAMES, SEM_LEVEL_LABELS
 from core_model.labels import agreement, fusion
 
@@ -188,7 +188,7 @@ def _value(measure: agreement.Measure) -> float | None:
     return None if measure.value is None else float(measure.value)
 
 
-def _take_stats(ratings: TakeRatings, kind: str, fps: float) -> _TakeStats:
+def _take_stats(ratings: TakeAnnotations, kind: str, fps: float) -> _TakeStats:
     if kind == AnnotationProject.Kind.EMOTION:
         labels = fusion.label_matrix(ratings.segments, n_frames=ratings.n_frames, fps=fps)
         nominal = agreement.nominal_stats(
@@ -305,7 +305,7 @@ def project_agreement_report(
 
     `resamples=0` skips the bootstrap confidence intervals.
     """
-    ratings = [r for r in project_ratings(project, fps=fps) if r.raters]
+    ratings = [r for r in project_annotations(project, fps=fps) if r.raters]
     takes = [_take_stats(r, project.kind, fps) for r in ratings]
     info = measure_info(project.kind)
     report: dict = {

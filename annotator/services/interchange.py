@@ -6,14 +6,14 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from annotator.label_import import (
+from annotator.models import AnnotationProject, Assignment, Take
+from annotator.selectors.annotations import project_annotations
+from annotator.services.label_import import (
     LabelImportError,
     TakeLabels,
     keyword_occurrence,
     labels_write,
 )
-from annotator.models import AnnotationProject, Assignment, Take
-from annotator.ratings import project_ratings
 from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS, EmoRow, SemRow
 from core_model.formats.textgrid import normalize_word
 from core_model.labels import fusion
@@ -229,7 +229,7 @@ def _via_keywords(text: str, take: Take, start: float, end: float, *, where: str
 
 def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> str:
     """Return an ELAN .eaf document of a take: words, a tier per rater (+ keywords), fused tracks."""
-    (ratings,) = project_ratings(project, take=take, fps=fps)
+    (ratings,) = project_annotations(project, take=take, fps=fps)
     root = ET.Element(
         "ANNOTATION_DOCUMENT",
         {

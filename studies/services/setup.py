@@ -21,7 +21,7 @@ from django.db.models.fields.files import FieldFile
 from django.utils import timezone
 
 from annotator.models import AnnotationProject, Take, TakeFile
-from annotator.selectors import project_ratings
+from annotator.selectors import project_annotations
 from common.worker_recovery import (
     STALE_AFTER,
     execution_claim,
@@ -217,7 +217,7 @@ def take_semantic_scores(take: Take, project: AnnotationProject | None) -> np.nd
     n_frames = fusion.frame_count(take.duration, clips.LABEL_FPS)
     if project is None:
         return np.zeros(n_frames)
-    rated = project_ratings(project, fps=clips.LABEL_FPS, take=take)
+    rated = project_annotations(project, fps=clips.LABEL_FPS, take=take)
     if not rated:
         return np.zeros(n_frames)
     (ratings,) = rated

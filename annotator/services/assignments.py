@@ -8,20 +8,20 @@ from django.db import transaction
 from django.db.models import Count, Q
 from django.utils import timezone
 
-from annotator.leases import (
-    LeaseLost,
-    assignment_lease_check,
-    lease_grant,
-    slot_holders,
-    slots_taken,
-)
 from annotator.models import (
     AnnotationProject,
     Assignment,
     ProjectTake,
     Qualification,
 )
-from annotator.segments import AssignmentReadOnly, assignment_problems
+from annotator.services.leases import (
+    LeaseLost,
+    assignment_lease_check,
+    lease_grant,
+    slot_holders,
+    slots_taken,
+)
+from annotator.services.segments import AssignmentReadOnly, assignment_problems
 from common.errors import DomainError
 
 # How many candidate takes one "next take" call tries to lock before giving up.
@@ -54,7 +54,7 @@ def _gold_takes(project: AnnotationProject):
 
 def assignment_next(*, project: AnnotationProject, rater) -> NextTake:
     """Return the take a rater should annotate next in a project (resumed, qualification or new)."""
-    from annotator.qualification import qualification_evaluate
+    from annotator.services.qualification import qualification_evaluate
 
     now = timezone.now()
     with transaction.atomic():
@@ -158,7 +158,7 @@ def _claim_free_slot(*, project: AnnotationProject, rater, now) -> Assignment | 
 
 def assignment_submit(*, assignment: Assignment, user) -> Assignment:
     """Return the assignment submitted; raise SubmitProblems listing what is missing."""
-    from annotator.qualification import qualification_evaluate
+    from annotator.services.qualification import qualification_evaluate
 
     with transaction.atomic():
         assignment = (

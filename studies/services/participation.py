@@ -9,19 +9,20 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from datetime import timedelta
 from typing import NamedTuple
 
 from django.core.exceptions import ValidationError
 from django.db import IntegrityError, transaction
-from django.db.models import Count, Q, QuerySet
+from django.db.models import QuerySet
 from django.utils import timezone
 
 from common.errors import DomainError
 from common.leases import lease_renewal_due
 from core_model.stats.playlists import Candidate, attention_positions, playlist_build
 from studies.models import Participant, Question, Rating, Study, Trial
+from studies.selectors import stimulus_load
 
 # A clip counts as played through when the browser played this share of it.
 PLAYED_FRACTION = 0.9
@@ -218,35 +219,6 @@ def participant_demographics_submit(
 
 
 # ---------------------------------------------------------------- playlists
-
-
-def stimulus_load(
-    study: Study, now=None, *, stimulus_ids: Iterable[int] | None = None
-) -> dict[int, int]:
-    """Return, per stimulus of the study, how many playlists rated it or hold it under a lease.
-
-    stimulus_ids: the study's stimuli when the caller has them (spares reading them here).
-    """
-    now = now or timezone.now()
-    if stimulus_ids is None:
-        stimulus_ids = study.stimuli.values_list("pk", flat=True)
-    rated = Q(rated_at__isnull=False) & ~Q(participant__status=Participant.Status.EXCLUDED)
-    leased = Q(
-        rated_at__isnull=True,
-        participant__status=Participant.Status.ACTIVE,
-        participant__leased_until__gt=now,
-    )
-    # From the trials of the study's participants, grouped by clip: one join, not one per clip.
-    # It runs under the study's lock at every arrival, so it must stay cheap as playlists grow.
-    counted = (
-        Trial.objects.filter(participant__study=study, is_attention=False, part=0)
-        .filter(rated | leased)
-        .values_list("stimulus_id")
-        .annotate(load=Count("pk"))
-    )
-    load = dict.fromkeys(stimulus_ids, 0)
-    load.update(counted)
-    return load
 
 
 def _rng_for(participant: Participant) -> random.Random:

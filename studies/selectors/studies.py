@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import datetime
 
 from django.db.models import Count, F, Q, QuerySet
+from django.utils import timezone
 
 from studies.models import Participant, Rating, Stimulus, Study, Trial
-from studies.participation import stimulus_load
 
 METRIC_KEYS = ("srgr", "srgr_mean", "pck", "l1_diversity", "beat_align")
 
@@ -243,3 +244,32 @@ def metric_number(value) -> float:
         return float(value)
     except (TypeError, ValueError):
         return math.nan
+
+
+def stimulus_load(
+    study: Study, now=None, *, stimulus_ids: Iterable[int] | None = None
+) -> dict[int, int]:
+    """Return, per stimulus of the study, how many playlists rated it or hold it under a lease.
+
+    stimulus_ids: the study's stimuli when the caller has them (spares reading them here).
+    """
+    now = now or timezone.now()
+    if stimulus_ids is None:
+        stimulus_ids = study.stimuli.values_list("pk", flat=True)
+    rated = Q(rated_at__isnull=False) & ~Q(participant__status=Participant.Status.EXCLUDED)
+    leased = Q(
+        rated_at__isnull=True,
+        participant__status=Participant.Status.ACTIVE,
+        participant__leased_until__gt=now,
+    )
+    # From the trials of the study's participants, grouped by clip: one join, not one per clip.
+    # It runs under the study's lock at every arrival, so it must stay cheap as playlists grow.
+    counted = (
+        Trial.objects.filter(participant__study=study, is_attention=False, part=0)
+        .filter(rated | leased)
+        .values_list("stimulus_id")
+        .annotate(load=Count("pk"))
+    )
+    load = dict.fromkeys(stimulus_ids, 0)
+    load.update(counted)
+    return load

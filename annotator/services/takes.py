@@ -48,8 +48,6 @@ from common.worker_recovery import (
 logger = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[int, int, "ImportOutcome | None", str], None]
-# Part of the public surface other apps import (annotator's internals are not).
-from annotator.label_export import labels_export as labels_export  # noqa: E402
 
 IMPORT_TASK_PATH = "annotator.tasks.import_job_run"
 # An import job whose worker stopped is resumed at most this many times.
