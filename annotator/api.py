@@ -292,7 +292,7 @@ def assignment_detail(request: HttpRequest, assignment_id: int):
 def heartbeat(request: HttpRequest, assignment_id: int, payload: HeartbeatIn):
     """Renew my lease on the take and add the time I spent on it."""
     assignment = _assignment_for(request, assignment_id)
-    if assignment.rater_id != request.user.pk or assignment.status == "submitted":
+    if assignment.rater_id != request.user.pk or assignment.status == Assignment.Status.SUBMITTED:
         raise AssignmentReadOnly("only an open assignment of your own takes a heartbeat")
     assignment = assignment_lease_renew(
         assignment=assignment, active_seconds=payload.active_seconds

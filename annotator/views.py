@@ -187,7 +187,9 @@ def tool(request: HttpRequest, assignment_id: int) -> HttpResponse:
     assignment = selectors.assignment_visible_to(request.user, assignment_id)
     if assignment is None:
         raise Http404("no such assignment")
-    read_only = assignment.rater_id != request.user.pk or assignment.status == "submitted"
+    read_only = (
+        assignment.rater_id != request.user.pk or assignment.status == Assignment.Status.SUBMITTED
+    )
     config = {
         "assignment_id": assignment.pk,
         "api_base": "/api/",

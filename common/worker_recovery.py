@@ -22,6 +22,7 @@ from django.apps import apps
 from django.db import connection, models, transaction
 from django.db.models import QuerySet
 from django.utils import timezone
+from django_tasks.base import TaskResultStatus
 
 logger = logging.getLogger(__name__)
 # A thread refreshes the heartbeat this often while the worker executes (besides progress) ...
@@ -82,7 +83,8 @@ def last_heard(execution: WorkerExecution) -> datetime | None:
 def execution_is_stale(execution: WorkerExecution, *, stale_after: timedelta = STALE_AFTER) -> bool:
     """Return whether a running execution's heartbeat is older than stale_after (for its page)."""
     beat = last_heard(execution)
-    return execution.status == "running" and (beat is None or timezone.now() - beat > stale_after)
+    running = execution.status == type(execution).Status.RUNNING
+    return running and (beat is None or timezone.now() - beat > stale_after)
 
 
 class Heartbeat:
@@ -166,12 +168,12 @@ def orphaned_task_results_fail(*, task_path: str, id_kwarg: str, pk: int, reason
     rows = [
         row
         for row in DBTaskResult.objects.select_for_update().filter(
-            task_path=task_path, status="RUNNING"
+            task_path=task_path, status=TaskResultStatus.RUNNING
         )
         if (row.args_kwargs.get("kwargs") or {}).get(id_kwarg) == pk
     ]
     for row in rows:
-        row.status = "FAILED"
+        row.status = TaskResultStatus.FAILED
         row.finished_at = timezone.now()
         row.exception_class_path = f"{WorkerStopped.__module__}.{WorkerStopped.__qualname__}"
         row.traceback = f"{WorkerStopped.__qualname__}: {reason}\n"

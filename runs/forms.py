@@ -20,5 +20,5 @@ class ModelRunForm(forms.Form):
     def __init__(self, *args, project, **kwargs):
         super().__init__(*args, **kwargs)
         self.fields["emotion_project"].queryset = AnnotationProject.objects.filter(
-            kind="emotion", takes__in=project.takes.all()
+            kind=AnnotationProject.Kind.EMOTION, takes__in=project.takes.all()
         ).distinct()

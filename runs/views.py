@@ -15,7 +15,7 @@ from core_model.camn.evaluation import METRICS
 from core_model.plots.training import history_svg
 from runs import selectors
 from runs.forms import ModelRunForm
-from runs.models import ModelRun
+from runs.models import ModelRun, ModelRunEvaluation
 from runs.services import (
     checkpoint_epoch,
     model_run_activate,
@@ -25,10 +25,12 @@ from runs.services import (
     selected_epoch,
 )
 
+_PENDING = (ModelRunEvaluation.Status.QUEUED, ModelRunEvaluation.Status.RUNNING)
+
 
 @staff_member_required
 def run_list(request: HttpRequest, slug: str) -> HttpResponse:
-    project = get_object_or_404(AnnotationProject, slug=slug, kind="semantic")
+    project = get_object_or_404(AnnotationProject, slug=slug, kind=AnnotationProject.Kind.SEMANTIC)
     form = ModelRunForm(request.POST or None, project=project)
     if request.method == "POST" and form.is_valid():
         try:
@@ -84,11 +86,14 @@ def run_detail(request: HttpRequest, run_id: int) -> HttpResponse:
             "can_evaluate_last": (
                 last is not None
                 and last != selected_epoch(run)
-                and (last_evaluation is None or last_evaluation.status == "failed")
+                and (
+                    last_evaluation is None
+                    or last_evaluation.status == ModelRunEvaluation.Status.FAILED
+                )
             ),
-            "evaluating": any(c.status in ("queued", "running") for c in columns),
+            "evaluating": any(c.status in _PENDING for c in columns),
             "test_takes": sorted((run.metrics.get("takes") or {}).items()),
-            "finished": run.status in ("done", "failed"),
+            "finished": run.status in (ModelRun.Status.DONE, ModelRun.Status.FAILED),
             "stale": execution_is_stale(run),
         },
     )

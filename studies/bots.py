@@ -121,7 +121,7 @@ class Bot:
         if response.status_code != 302:
             return BotResult(None, f"refused ({response.status_code})")
         participant = Participant.objects.get(study=self.study, external_id=pid)
-        result = BotResult(participant, "active")
+        result = BotResult(participant, Participant.Status.ACTIVE)
         token = participant.token
         url = response["Location"]
         for _ in range(_MAX_STEPS):

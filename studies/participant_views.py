@@ -104,7 +104,11 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
     if not external_id:
         # Opening an anonymous link again in the same browser resumes instead of starting over.
         known = selectors.participant_by_token(request.session.get(session_key, ""))
-        if known is not None and known.study_id == study.pk and known.stage != "done":
+        if (
+            known is not None
+            and known.study_id == study.pk
+            and known.stage != Participant.Stage.DONE
+        ):
             return redirect("participate:resume", token=known.token)
     try:
         participant = participant_start(

@@ -64,7 +64,7 @@ class EvaluationColumn:
     heading: str
     evaluated: dict
     metrics: dict
-    status: str = "done"
+    status: str = ModelRunEvaluation.Status.DONE
     error: str = ""
     which: str = SELECTED
     run_id: int | None = None

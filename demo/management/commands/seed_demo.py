@@ -105,7 +105,11 @@ class Command(BaseCommand):
         from runs.services import model_run_create
 
         semantic, emotion = projects
-        if ModelRun.objects.filter(project=semantic).exclude(status="failed").exists():
+        if (
+            ModelRun.objects.filter(project=semantic)
+            .exclude(status=ModelRun.Status.FAILED)
+            .exists()
+        ):
             return
         run = model_run_create(
             project=semantic, config="tiny", epochs=DEMO_RUN_EPOCHS, emotion_project=emotion
