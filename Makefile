@@ -55,6 +55,9 @@ bench: deps
 lint: test-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	# Types of the services and selectors (pyproject [tool.mypy]); the settings load in debug
+	# mode only so that no SECRET_KEY is needed to read the models.
+	DJANGO_DEBUG=1 $(VENV)/bin/mypy
 	$(VENV)/bin/lint-imports
 
 format: test-deps

@@ -16,7 +16,7 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from datetime import datetime, timedelta
-from typing import Any
+from typing import Any, TypeVar
 
 from django.apps import apps
 from django.db import connection, models, transaction
@@ -48,6 +48,10 @@ class WorkerExecution(models.Model):
 
     class Meta:
         abstract = True
+
+
+# A concrete execution model (ImportJob, ModelRun, …): what the helpers below hand back.
+E = TypeVar("E", bound=WorkerExecution)
 
 
 def worker_name() -> str:
@@ -118,8 +122,8 @@ class Heartbeat:
 
 
 def execution_claim(
-    rows: QuerySet, pk: int, *, changes: Callable[[WorkerExecution], dict] | None = None
-) -> tuple[WorkerExecution, int] | None:
+    rows: QuerySet[E], pk: int, *, changes: Callable[[E], dict] | None = None
+) -> tuple[E, int] | None:
     """Return the queued row marked running under this worker with its attempt number, or None.
 
     changes(row) gives further fields to write in the same update.
@@ -183,17 +187,17 @@ def orphaned_task_results_fail(*, task_path: str, id_kwarg: str, pk: int, reason
 
 def executions_recover(
     *,
-    rows: QuerySet,
+    rows: QuerySet[E],
     task_path: str,
     id_kwarg: str,
     activity: str,
     noun: str,
     max_resumes: int,
-    requeue: Callable[[int], None],
-    details: Callable[[WorkerExecution], dict] | None = None,
-    on_fail: Callable[[WorkerExecution], None] | None = None,
+    requeue: Callable[[int], object],
+    details: Callable[[E], dict] | None = None,
+    on_fail: Callable[[E], None] | None = None,
     stale_after: timedelta = STALE_AFTER,
-) -> list[WorkerExecution]:
+) -> list[E]:
     """Return the running rows whose worker stopped, each queued again or marked failed.
 
     A worker has stopped when its process is gone from this host or its heartbeat is older

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from django.core.cache import caches
@@ -133,7 +134,7 @@ PER_RATER_MEASURES = {
         "Cohen's κ",
     ),
 }
-GOLD_MEASURES = {
+GOLD_MEASURES: dict[str, str] = {
     AnnotationProject.Kind.SEMANTIC: (
         "Cohen's κ, gesture presence, the rater against the gold annotation (raw agreement "
         "where κ is undefined)"
@@ -244,7 +245,7 @@ def _pooled(
     ]
     if kind == AnnotationProject.Kind.SEMANTIC:
         if levels is None:
-            levels = agreement.pool([t.levels for t in takes])
+            levels = agreement.pool([t.levels for t in takes if t.levels is not None])
         level_alpha = agreement.krippendorff_alpha(levels, level="interval")
         values.append(level_alpha)
         counts_of.append({"pairable_ratings": level_alpha.n, "frames": frames, "takes": n_takes})
@@ -345,9 +346,11 @@ def project_agreement_report(
     for key, counts in pooled.counts.items():
         report["measures"][key]["n"] = counts
     resample = _resampler(takes, project.kind)
-    intervals: dict[str, Callable[[Sequence[_TakeStats]], agreement.Measure]] = {
-        key: (lambda sample, key=key: resample(sample).measures[key]) for key in pooled.measures
-    }
+
+    def measure_of(key: str) -> Callable[[Sequence[_TakeStats]], agreement.Measure]:
+        return lambda sample: resample(sample).measures[key]
+
+    intervals = {key: measure_of(key) for key in pooled.measures}
     for key, statistic in intervals.items() if resamples > 0 else ():
         report["ci"][key] = _interval(_bootstrap(takes, statistic, resamples, seed))
     for take in takes:
@@ -357,7 +360,7 @@ def project_agreement_report(
         report["takes"][take.stem]["n"] = alone.counts
     for name, item in pooled.raters.items():
         kappa = _value(item.kappa)
-        row = {
+        row: dict[str, Any] = {
             "rater": name,
             "percent": _value(item.percent),
             "kappa": kappa,
@@ -379,7 +382,7 @@ def project_agreement_report(
     if project.kind == AnnotationProject.Kind.EMOTION:
         labels, matrix = list(EMOTION_NAMES), agreement.confusion_matrix(nominal)
     else:
-        levels = agreement.pool([t.levels for t in takes])
+        levels = agreement.pool([t.levels for t in takes if t.levels is not None])
         labels, matrix = list(SEM_LEVEL_LABELS), agreement.confusion_matrix(levels)
     report["confusion"] = {"labels": labels, "matrix": np.asarray(matrix).tolist()}
     return report
@@ -393,7 +396,7 @@ def gold_report(project: AnnotationProject) -> dict:
         .select_related("take", "gold_assignment__take", "gold_assignment__project")
         .order_by("take__stem")
     )
-    report = {
+    report: dict[str, Any] = {
         "measure": GOLD_MEASURES[project.kind],
         "fps": QUALIFICATION_FPS,
         "threshold": project.qualification_threshold,
@@ -420,14 +423,15 @@ def gold_report(project: AnnotationProject) -> dict:
     for candidate in candidates:
         by_rater.setdefault(candidate.rater.username, {})[candidate.take_id] = candidate
     for name, done in by_rater.items():
-        per_take, measures = [], []
+        per_take: list[dict[str, Any]] = []
+        measures: list[agreement.Measure] = []
         for gold in golds:
-            candidate = done.get(gold.take_id)
-            if candidate is None:
+            submitted = done.get(gold.take_id)
+            if submitted is None or gold.gold_assignment is None:  # gold: never None (the filter)
                 per_take.append({"take": gold.take.stem, "value": None, "reason": "not submitted"})
                 continue
             measure = gold_agreement(
-                gold=gold.gold_assignment, candidate=candidate, kind=project.kind
+                gold=gold.gold_assignment, candidate=submitted, kind=project.kind
             )
             measures.append(measure)
             per_take.append(
@@ -501,7 +505,9 @@ def _resampler(takes: Sequence[_TakeStats], kind: str) -> Callable[[Sequence[_Ta
     if len(takes) * (n_raters * n_classes) ** 2 <= _STACK_LIMIT:
         stacked = (
             agreement.StackedStats.build([t.nominal for t in takes]),
-            agreement.StackedStats.build([t.levels for t in takes]) if semantic else None,
+            agreement.StackedStats.build([t.levels for t in takes if t.levels is not None])
+            if semantic
+            else None,
         )
 
     def resample(sample: Sequence[_TakeStats]) -> _Pooled:

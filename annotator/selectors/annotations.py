@@ -71,7 +71,10 @@ def project_annotations(
             TakeAnnotations(
                 take=each,
                 raters=[a.rater.username for a in rated],
-                segments=[segments_as_arrays(a.live_segments, semantic=semantic) for a in rated],
+                segments=[
+                    segments_as_arrays(a.live_segments, semantic=semantic)  # type: ignore[attr-defined]
+                    for a in rated
+                ],
                 n_frames=fusion.frame_count(each.duration, fps),
             )
         )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from typing import Any
 
 from django.db.models import Count, Max, Q, QuerySet, Sum
 
@@ -28,9 +29,11 @@ def projects_visible_to(user) -> QuerySet[AnnotationProject]:
     return projects.filter(annotators=user)
 
 
-def project_takes(project: AnnotationProject) -> QuerySet[Take]:
+def project_takes(project: AnnotationProject) -> QuerySet[Take, Take]:
     """Return the project's takes with their word counts."""
-    return project.takes.annotate(word_count=Count("words")).order_by("stem")
+    return (
+        Take.objects.filter(projects=project).annotate(word_count=Count("words")).order_by("stem")
+    )
 
 
 # What the annotation tool plays (the API's media URLs): all a rater's browser ever needs. The
@@ -115,7 +118,7 @@ def project_progress(project: AnnotationProject) -> dict:
     project_takes = project.projecttake_set.select_related(
         "take", "gold_assignment__rater"
     ).order_by("take__stem")
-    rows = []
+    rows: list[dict[str, Any]] = []
     for project_take in project_takes:
         cells = by_take.get(project_take.take_id, {})
         rows.append(

@@ -110,12 +110,12 @@ def assignment_next(*, project: AnnotationProject, rater) -> NextTake:
         if worked.count() >= project.quota:
             return NextTake(None, "quota_done", project.completion_code)
 
-        assignment = _claim_free_slot(project=project, rater=rater, now=now)
-        if assignment is None:
+        claimed = _claim_free_slot(project=project, rater=rater, now=now)
+        if claimed is None:
             state = "quota_done" if worked.exists() else "no_work"
             code = project.completion_code if worked.exists() else None
             return NextTake(None, state, code)
-        return NextTake(assignment, "assigned")
+        return NextTake(claimed, "assigned")
 
 
 def _claim_free_slot(*, project: AnnotationProject, rater, now) -> Assignment | None:

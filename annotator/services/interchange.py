@@ -295,8 +295,8 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
             ]
             tier("fused-score", items)
         else:
-            fused = fusion.fuse_emotion(ratings.segments, n_frames=ratings.n_frames, fps=fps)
-            runs = fused.runs("label")
+            emotion = fusion.fuse_emotion(ratings.segments, n_frames=ratings.n_frames, fps=fps)
+            runs = emotion.runs("label")
             items = [
                 (runs.start[k], runs.end[k], EMOTION_NAMES[int(runs.values[0][k])])
                 for k in range(len(runs))
@@ -306,10 +306,10 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
     annotation_id = 0
     tier_elements = []
     parent_ids: dict[tuple[str, int], str] = {}
-    for attrs, items in tiers:
+    for attrs, tier_items in tiers:
         element = ET.Element("TIER", attrs)
         if "PARENT_REF" in attrs:
-            for parent_index, value in items:
+            for parent_index, value in tier_items:
                 annotation_id += 1
                 ref = ET.SubElement(
                     ET.SubElement(element, "ANNOTATION"),
@@ -339,11 +339,11 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
     # ELAN wants time slots in time order, so their ids are renumbered by time.
     renumber = {old: f"ts{i}" for i, (_, old) in enumerate(sorted(slots.items()), start=1)}
     for element in order:
-        element.set("TIME_SLOT_ID", renumber[element.get("TIME_SLOT_ID")])
+        element.set("TIME_SLOT_ID", renumber[element.attrib["TIME_SLOT_ID"]])
     for element in tier_elements:
         for aligned in element.iter("ALIGNABLE_ANNOTATION"):
-            aligned.set("TIME_SLOT_REF1", renumber[aligned.get("TIME_SLOT_REF1")])
-            aligned.set("TIME_SLOT_REF2", renumber[aligned.get("TIME_SLOT_REF2")])
+            aligned.set("TIME_SLOT_REF1", renumber[aligned.attrib["TIME_SLOT_REF1"]])
+            aligned.set("TIME_SLOT_REF2", renumber[aligned.attrib["TIME_SLOT_REF2"]])
         root.append(element)
     ET.SubElement(
         root,

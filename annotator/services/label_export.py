@@ -10,6 +10,7 @@ import shutil
 import uuid
 from dataclasses import astuple, dataclass, fields
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from django.utils import timezone
@@ -125,7 +126,7 @@ def read_gestures(path: Path) -> list[GestureRow]:
         ]
 
 
-def _semantic_files(ratings, work: Path, *, fps: float, mode: str) -> dict:
+def _semantic_files(ratings, work: Path, *, fps: float, mode: fusion.FusionMode) -> dict:
     take: Take = ratings.take
     fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=fps, mode=mode)
     runs = fused.runs("score", "consensus_level", "consensus_keyword")
@@ -269,7 +270,9 @@ def labels_export(
                     {"frames": ratings.n_frames, "duration": ratings.take.duration},
                 )
                 if project.kind == AnnotationProject.Kind.SEMANTIC:
-                    entry.update(_semantic_files(ratings, work, fps=fps, mode=mode))
+                    entry.update(
+                        _semantic_files(ratings, work, fps=fps, mode=cast(fusion.FusionMode, mode))
+                    )
                 else:
                     entry.update(_emotion_files(ratings, work, fps=fps))
                 if with_media and "media" not in entry:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from django.contrib.auth import get_user_model
@@ -58,7 +59,9 @@ def _labels_for_take(
     take: Take, path: Path, kind: str, *, skip_unknown_keywords: bool
 ) -> TakeLabels:
     try:
-        rows = read_sem(path) if kind == AnnotationProject.Kind.SEMANTIC else read_emo(path)
+        rows: list[Any] = (
+            read_sem(path) if kind == AnnotationProject.Kind.SEMANTIC else read_emo(path)
+        )
     except FormatError as error:
         raise LabelImportError(str(error)) from error
     labels = TakeLabels(take=take, path=path, rows=rows)

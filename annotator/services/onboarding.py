@@ -7,6 +7,7 @@ import hashlib
 import io
 import re
 import secrets
+from typing import cast
 
 from django.contrib.auth import get_user_model
 from django.core.exceptions import ValidationError
@@ -16,7 +17,7 @@ from annotator.models import AnnotationProject, RaterProfile
 
 _SAFE = re.compile(r"[^A-Za-z0-9_.@+-]")
 _USERNAME_MAX = 150
-_EXTERNAL_ID_MAX = RaterProfile._meta.get_field("external_id").max_length
+_EXTERNAL_ID_MAX = cast(int, RaterProfile._meta.get_field("external_id").max_length)
 
 
 def _username_for(source: str, external_id: str) -> str:

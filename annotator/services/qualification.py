@@ -27,11 +27,10 @@ def qualification_evaluate(*, project: AnnotationProject, rater) -> Qualificatio
                 rater=rater,
                 status=Assignment.Status.SUBMITTED,
             ).first()
-            if candidate is None:
+            gold = project_take.gold_assignment
+            if candidate is None or gold is None:  # gold: never None (the filter above)
                 return qualification
-            measure = gold_agreement(
-                gold=project_take.gold_assignment, candidate=candidate, kind=project.kind
-            )
+            measure = gold_agreement(gold=gold, candidate=candidate, kind=project.kind)
             value = measure.value if measure.value is not None else 0.0
             per_take[project_take.take.stem] = {"value": value, "reason": measure.reason}
             measures.append(measure)

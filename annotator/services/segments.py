@@ -199,7 +199,7 @@ def segment_put(
                 overlaps=str(clash.pk),
             )
         created = current is None
-        if created:
+        if current is None:
             current = Segment(id=segment_id, assignment=assignment, version=1)
         else:
             current.version += 1
@@ -214,7 +214,7 @@ def segment_put(
         elif not created:
             current.keywords.clear()  # one DELETE; set([]) reads the old keywords first
         # The response lists the keywords; this spares reading them back.
-        current.keyword_indices = list(clean.keywords)
+        current.keyword_indices = list(clean.keywords)  # type: ignore[attr-defined]
         assignment_lease_renew(assignment=assignment)
         return current
 

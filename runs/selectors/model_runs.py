@@ -189,6 +189,7 @@ def run_checkpoint_file(run: ModelRun, which: str) -> Path | None:
     if not run.run_dir:
         return None
     model = Path(run.run_dir) / "model"
+    path: Path | None
     if which == SELECTED:
         name = run_evaluated(run).get("checkpoint") or "best.pt"
         path = model / name if name == "best.pt" else model / "checkpoints" / name
@@ -219,5 +220,5 @@ def runs_overview(project) -> list[ModelRun]:
     """Return the project's runs, each with `evaluated` (epoch, rule, text) for the list."""
     runs = list(ModelRun.objects.filter(project=project).select_related("init_from"))
     for run in runs:
-        run.evaluated = run_evaluated(run)
+        run.evaluated = run_evaluated(run)  # type: ignore[attr-defined]
     return runs

@@ -41,7 +41,7 @@ def study_participant_counts(study: Study) -> dict[str, int]:
 def study_stimuli(study: Study) -> list[Stimulus]:
     """Return the study's stimuli, each with `ratings` (rated clips) and `load` (rated or leased)."""
     load = stimulus_load(study)
-    stimuli = list(
+    stimuli: list[Stimulus] = list(
         study.stimuli.select_related("take", "motion_take")
         .annotate(
             rated=Count(
@@ -54,8 +54,8 @@ def study_stimuli(study: Study) -> list[Stimulus]:
         .order_by("source_segment", "method")
     )
     for stimulus in stimuli:
-        stimulus.load = load.get(stimulus.pk, 0)
-    return stimuli
+        stimulus.load = load.get(stimulus.pk, 0)  # type: ignore[attr-defined]
+    return list(stimuli)
 
 
 def study_methods(study: Study) -> list[dict]:

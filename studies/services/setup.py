@@ -8,7 +8,7 @@ import os
 import shutil
 import tempfile
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from pathlib import Path
@@ -341,14 +341,16 @@ def _stimulus_store(
             stimulus.save()
     except IntegrityError:
         for field_file in stored:
-            field_file.storage.delete(field_file.name)
+            if field_file.name:
+                field_file.storage.delete(field_file.name)
         raise ValidationError(
             f"{study.slug} already has a {method!r} clip of {stimulus.source_segment}"
         ) from None
     except BaseException:
         # Storage is not transactional: remove what this attempt wrote.
         for field_file in stored:
-            field_file.storage.delete(field_file.name)
+            if field_file.name:
+                field_file.storage.delete(field_file.name)
         raise
     return stimulus
 
@@ -609,7 +611,7 @@ def stimulus_add_baseline(
     data: TakeData | None = None,
 ) -> Stimulus:
     """Return a clip of one baseline kind (ground truth, mismatched, noisy, mean pose)."""
-    adders = {
+    adders: dict[str, Callable[..., Stimulus]] = {
         Stimulus.Kind.GROUND_TRUTH: stimulus_add_ground_truth,
         Stimulus.Kind.MISMATCHED: stimulus_add_mismatched,
         Stimulus.Kind.NOISY: stimulus_add_noisy,
@@ -756,7 +758,8 @@ def stimulus_generation_execute(*, generation_id: int) -> StimulusGeneration | N
                 if not finished:
                     raise _Superseded
         except _Superseded:
-            _stimulus_files_delete(stimulus)
+            if stimulus is not None:
+                _stimulus_files_delete(stimulus)
             logger.warning("stimulus generation %s was requeued meanwhile", generation.pk)
         except ValidationError as error:
             current.update(
