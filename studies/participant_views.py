@@ -19,6 +19,7 @@ from django.urls import reverse
 from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_http_methods, require_POST
 
+from common.api_errors import domain_error_response
 from common.envelope import error_response
 from common.http_ranges import ranged_file_response
 from studies import selectors
@@ -330,7 +331,7 @@ def trial_played(request: HttpRequest, participant: Participant, seq: int) -> Ht
     except Trial.DoesNotExist:
         return error_response("not_found", "no such clip", 404)
     except RatingRefused as refused:
-        return error_response(refused.code, str(refused), 409, refused.details)
+        return domain_error_response(refused)
     return JsonResponse({"played": True, "play_count": trial.play_count})
 
 

@@ -148,7 +148,7 @@ def test_two_raters_say_what_the_bars_mean_and_gold_agreement_is_shown(client, l
     from sklearn.metrics import cohen_kappa_score
 
     from annotator.selectors.annotations import segments_as_arrays
-    from annotator.services.qualification import QUALIFICATION_FPS
+    from annotator.selectors.gold import QUALIFICATION_FPS
     from core_model.labels import fusion
 
     project, first = like_the_demo

@@ -13,8 +13,9 @@ from django.urls import reverse
 from django.utils import timezone
 
 from studies.models import Participant, Rating, Study, Trial
+from studies.selectors import stimulus_load
 from studies.services import participation
-from studies.services.participation import DuplicateParticipant, participant_start, stimulus_load
+from studies.services.participation import DuplicateParticipant, participant_start
 from tests.studies.factories import make_study, play_and_rate, start, to_trials, watched
 
 pytestmark = pytest.mark.django_db
