@@ -16,13 +16,14 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from datetime import datetime, timedelta
-from typing import Any
+from typing import Any, TypeVar
 
 from django.apps import apps
 from django.conf import settings
 from django.db import connection, models, transaction
 from django.db.models import QuerySet
 from django.utils import timezone
+from django_tasks.base import TaskResultStatus
 
 logger = logging.getLogger(__name__)
 # A thread refreshes the heartbeat this often while the worker executes (besides progress) ...
@@ -64,6 +65,10 @@ class WorkerExecution(models.Model):
         abstract = True
 
 
+# A concrete execution model (ImportJob, ModelRun, …): what the helpers below hand back.
+E = TypeVar("E", bound=WorkerExecution)
+
+
 def worker_name() -> str:
     """Return this process's identity as a worker (host:pid)."""
     return f"{socket.gethostname()}:{os.getpid()}"
@@ -97,7 +102,8 @@ def last_heard(execution: WorkerExecution) -> datetime | None:
 def execution_is_stale(execution: WorkerExecution, *, stale_after: timedelta = STALE_AFTER) -> bool:
     """Return whether a running execution's heartbeat is older than stale_after (for its page)."""
     beat = last_heard(execution)
-    return execution.status == "running" and (beat is None or timezone.now() - beat > stale_after)
+    running = execution.status == type(execution).Status.RUNNING
+    return running and (beat is None or timezone.now() - beat > stale_after)
 
 
 class Heartbeat:
@@ -131,8 +137,8 @@ class Heartbeat:
 
 
 def execution_claim(
-    rows: QuerySet, pk: int, *, changes: Callable[[WorkerExecution], dict] | None = None
-) -> tuple[WorkerExecution, int] | None:
+    rows: QuerySet[E], pk: int, *, changes: Callable[[E], dict] | None = None
+) -> tuple[E, int] | None:
     """Return the queued row marked running under this worker with its attempt number, or None.
 
     changes(row) gives further fields to write in the same update.
@@ -181,12 +187,12 @@ def orphaned_task_results_fail(*, task_path: str, id_kwarg: str, pk: int, reason
     rows = [
         row
         for row in DBTaskResult.objects.select_for_update().filter(
-            task_path=task_path, status="RUNNING"
+            task_path=task_path, status=TaskResultStatus.RUNNING
         )
         if (row.args_kwargs.get("kwargs") or {}).get(id_kwarg) == pk
     ]
     for row in rows:
-        row.status = "FAILED"
+        row.status = TaskResultStatus.FAILED
         row.finished_at = timezone.now()
         row.exception_class_path = f"{WorkerStopped.__module__}.{WorkerStopped.__qualname__}"
         row.traceback = f"{WorkerStopped.__qualname__}: {reason}\n"
@@ -196,17 +202,17 @@ def orphaned_task_results_fail(*, task_path: str, id_kwarg: str, pk: int, reason
 
 def executions_recover(
     *,
-    rows: QuerySet,
+    rows: QuerySet[E],
     task_path: str,
     id_kwarg: str,
     activity: str,
     noun: str,
     max_resumes: int,
-    requeue: Callable[[int], None],
-    details: Callable[[WorkerExecution], dict] | None = None,
-    on_fail: Callable[[WorkerExecution], None] | None = None,
+    requeue: Callable[[int], object],
+    details: Callable[[E], dict] | None = None,
+    on_fail: Callable[[E], None] | None = None,
     stale_after: timedelta = STALE_AFTER,
-) -> list[WorkerExecution]:
+) -> list[E]:
     """Return the running rows whose worker stopped, each queued again or marked failed.
 
     A worker has stopped when its process is gone from this host or its heartbeat is older

@@ -67,7 +67,6 @@ class ModelRunEvaluation(WorkerExecution):
     metrics = models.JSONField(default=dict, blank=True)
 
     class Meta:
-        ordering = ["run", "created_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["run", "checkpoint"], name="one_evaluation_per_run_checkpoint"

@@ -19,13 +19,14 @@ from django.urls import reverse
 from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_http_methods, require_POST
 
+from common.api_errors import domain_error_response
 from common.envelope import error_response
 from common.http_ranges import ranged_file_response
 from studies import selectors
 from studies.forms import DemographicsForm
 from studies.media_keys import media_key_make, media_key_read
 from studies.models import Participant, Stimulus, Study, Trial
-from studies.participation import (
+from studies.services.participation import (
     DuplicateParticipant,
     RatingRefused,
     StudyNotOpen,
@@ -44,10 +45,10 @@ from studies.throttle import client_address, throttled
 
 _SESSION_KEY = "studies:{slug}"
 _STAGE_URLS = {
-    Participant.Stage.CONSENT: "studies:consent",
-    Participant.Stage.INSTRUCTIONS: "studies:instructions",
-    Participant.Stage.DEMOGRAPHICS: "studies:demographics",
-    Participant.Stage.DONE: "studies:done",
+    Participant.Stage.CONSENT: "participate:consent",
+    Participant.Stage.INSTRUCTIONS: "participate:instructions",
+    Participant.Stage.DEMOGRAPHICS: "participate:demographics",
+    Participant.Stage.DONE: "participate:done",
 }
 _MEDIA = {
     "motion": "playback_motion",
@@ -90,7 +91,7 @@ def _resume(participant: Participant, *, seq: int | None = None) -> HttpResponse
         if seq is None:
             # Only an empty playlist gets here (its study lost every clip).
             return HttpResponse("No clips are available in this study.", status=503)
-        return redirect("studies:trial", token=participant.token, seq=seq)
+        return redirect("participate:trial", token=participant.token, seq=seq)
     return redirect(_STAGE_URLS[participant.stage], token=participant.token)
 
 
@@ -104,8 +105,12 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
     if not external_id:
         # Opening an anonymous link again in the same browser resumes instead of starting over.
         known = selectors.participant_by_token(request.session.get(session_key, ""))
-        if known is not None and known.study_id == study.pk and known.stage != "done":
-            return redirect("studies:resume", token=known.token)
+        if (
+            known is not None
+            and known.study_id == study.pk
+            and known.stage != Participant.Stage.DONE
+        ):
+            return redirect("participate:resume", token=known.token)
     try:
         participant = participant_start(
             study=study,
@@ -129,7 +134,7 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
         known = duplicate.participant
         # The same browser coming back by the same link resumes.
         if request.session.get(session_key) == known.token:
-            return redirect("studies:resume", token=known.token)
+            return redirect("participate:resume", token=known.token)
         # Another browser of the same person: the platform sends the same session id again
         # (Prolific keeps SESSION_ID per submission), which a stranger with only the
         # participant id does not know.
@@ -137,13 +142,13 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
         if session_id and session_id == known.external_session_id:
             request.session[session_key] = known.token
             if known.stage == Participant.Stage.DONE:
-                return redirect("studies:done", token=known.token)
+                return redirect("participate:done", token=known.token)
             return render(
                 request,
                 "studies/participant_resume.html",
                 {
                     "study": study,
-                    "resume_url": reverse("studies:resume", args=[known.token]),
+                    "resume_url": reverse("participate:resume", args=[known.token]),
                     "progress": selectors.participant_progress(known),
                 },
                 status=409,
@@ -161,7 +166,7 @@ def start(request: HttpRequest, slug: str) -> HttpResponse:
             status=409,
         )
     request.session[session_key] = participant.token
-    return redirect("studies:resume", token=participant.token)
+    return redirect("participate:resume", token=participant.token)
 
 
 @participant_page
@@ -196,7 +201,7 @@ def instructions(request: HttpRequest, participant: Participant) -> HttpResponse
         "participant": participant,
         "study": study,
         "clips": study.clips_per_participant + study.attention_checks,
-        "questions": study.questions.all(),
+        "questions": study.questions.order_by("order", "pk"),
     }
     return render(request, "studies/instructions.html", context)
 
@@ -231,7 +236,7 @@ def _trial_context(request: HttpRequest, participant: Participant, trial, errors
 
     def media(kind: str) -> str:
         url = reverse(
-            "studies:trial_media",
+            "participate:trial_media",
             kwargs={"token": participant.token, "seq": trial.seq, "kind": kind},
         )
         name = getattr(stimulus, _MEDIA[kind]).name
@@ -247,7 +252,7 @@ def _trial_context(request: HttpRequest, participant: Participant, trial, errors
         "motion": media("motion") if stimulus.playback_motion else None,
         "skeleton": media("skeleton") if stimulus.playback_skeleton else None,
         "played_url": reverse(
-            "studies:trial_played", kwargs={"token": participant.token, "seq": trial.seq}
+            "participate:trial_played", kwargs={"token": participant.token, "seq": trial.seq}
         ),
         "csrf_token": get_token(request),
     }
@@ -326,7 +331,7 @@ def trial_played(request: HttpRequest, participant: Participant, seq: int) -> Ht
     except Trial.DoesNotExist:
         return error_response("not_found", "no such clip", 404)
     except RatingRefused as refused:
-        return error_response(refused.code, str(refused), 409, refused.details)
+        return domain_error_response(refused)
     return JsonResponse({"played": True, "play_count": trial.play_count})
 
 

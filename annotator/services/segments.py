@@ -8,9 +8,10 @@ from dataclasses import dataclass, field
 from django.db import transaction
 from django.db.models import Q
 
-from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
-from annotator.selectors import assignments_visible_to
+from annotator.selectors import assignments_visible_to, segment_payload
+from annotator.services.leases import assignment_lease_check, assignment_lease_renew
+from common.errors import DomainError
 
 # Segment edges are stored at millisecond resolution (docs/design/annotation.md#segments).
 TIME_DECIMALS = 3
@@ -18,26 +19,34 @@ TIME_DECIMALS = 3
 TOUCH_TOLERANCE_S = 0.0005
 
 
-class SegmentProblem(Exception):
+class SegmentProblem(DomainError):
     """A write refused for a domain rule; `field` and `details` say which."""
 
+    status = 422
+
     def __init__(self, message: str, *, field: str = "", **details) -> None:
-        super().__init__(message)
-        self.message = message
+        super().__init__("validation", message, {"field": field, **details} if field else details)
         self.field = field
-        self.details = {"field": field, **details} if field else dict(details)
 
 
-class SegmentConflict(Exception):
-    """A write based on a version that is no longer current."""
+class SegmentConflict(DomainError):
+    """A write based on a version that is no longer current; details hold the current one."""
+
+    status = 409
 
     def __init__(self, current: Segment | None) -> None:
-        super().__init__("the segment was changed elsewhere")
+        payload = segment_payload(current) if current is not None else None
+        super().__init__("conflict", "the segment was changed elsewhere", {"current": payload})
         self.current = current
 
 
-class AssignmentReadOnly(Exception):
+class AssignmentReadOnly(DomainError):
     """The assignment cannot be changed (submitted, released, or not the viewer's)."""
+
+    status = 403
+
+    def __init__(self, message: str) -> None:
+        super().__init__("read_only", message)
 
 
 @dataclass(frozen=True)
@@ -135,7 +144,6 @@ def _segment_and_clash(
             start__lt=data.end - TOUCH_TOLERANCE_S,
             end__gt=data.start + TOUCH_TOLERANCE_S,
         )
-    # Not the default ordering, which joins the assignment, project and take.
     rows = list(Segment.objects.filter(wanted).order_by("start", "pk"))
     current = next((row for row in rows if row.pk == segment_id), None)
     clash = next((row for row in rows if row.pk != segment_id), None)
@@ -191,7 +199,7 @@ def segment_put(
                 overlaps=str(clash.pk),
             )
         created = current is None
-        if created:
+        if current is None:
             current = Segment(id=segment_id, assignment=assignment, version=1)
         else:
             current.version += 1
@@ -206,7 +214,7 @@ def segment_put(
         elif not created:
             current.keywords.clear()  # one DELETE; set([]) reads the old keywords first
         # The response lists the keywords; this spares reading them back.
-        current.keyword_indices = list(clean.keywords)
+        current.keyword_indices = list(clean.keywords)  # type: ignore[attr-defined]
         assignment_lease_renew(assignment=assignment)
         return current
 
@@ -244,7 +252,11 @@ def assignment_problems(assignment: Assignment) -> list[dict]:
     """Return what blocks submitting: missing levels, classes or required keywords."""
     project = assignment.project
     problems = []
-    segments = assignment.segments.filter(deleted=False).prefetch_related("keywords")
+    segments = (
+        assignment.segments.filter(deleted=False)
+        .order_by("start", "end")
+        .prefetch_related("keywords")
+    )
     for segment in segments:
         if project.kind == AnnotationProject.Kind.SEMANTIC:
             if segment.level is None and not segment.flag:

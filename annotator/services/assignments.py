@@ -8,28 +8,34 @@ from django.db import transaction
 from django.db.models import Count, Q
 from django.utils import timezone
 
-from annotator.leases import (
-    LeaseLost,
-    assignment_lease_check,
-    lease_grant,
-    slot_holders,
-    slots_taken,
-)
 from annotator.models import (
     AnnotationProject,
     Assignment,
     ProjectTake,
     Qualification,
 )
-from annotator.segments import AssignmentReadOnly, assignment_problems
+from annotator.services.leases import (
+    LeaseLost,
+    assignment_lease_check,
+    lease_grant,
+    slot_holders,
+    slots_taken,
+)
+from annotator.services.segments import AssignmentReadOnly, assignment_problems
+from common.errors import DomainError
 
 # How many candidate takes one "next take" call tries to lock before giving up.
 _CANDIDATES_TRIED = 50
 
 
-class SubmitProblems(Exception):
+class SubmitProblems(DomainError):
+    """A submit refused: `problems` lists what is missing."""
+
+    status = 422
+
     def __init__(self, problems: list[dict]) -> None:
-        super().__init__(f"{len(problems)} problem(s) block submitting")
+        message = f"{len(problems)} problem(s) block submitting"
+        super().__init__("incomplete", message, {"problems": problems})
         self.problems = problems
 
 
@@ -48,7 +54,7 @@ def _gold_takes(project: AnnotationProject):
 
 def assignment_next(*, project: AnnotationProject, rater) -> NextTake:
     """Return the take a rater should annotate next in a project (resumed, qualification or new)."""
-    from annotator.qualification import qualification_evaluate
+    from annotator.services.qualification import qualification_evaluate
 
     now = timezone.now()
     with transaction.atomic():
@@ -104,12 +110,12 @@ def assignment_next(*, project: AnnotationProject, rater) -> NextTake:
         if worked.count() >= project.quota:
             return NextTake(None, "quota_done", project.completion_code)
 
-        assignment = _claim_free_slot(project=project, rater=rater, now=now)
-        if assignment is None:
+        claimed = _claim_free_slot(project=project, rater=rater, now=now)
+        if claimed is None:
             state = "quota_done" if worked.exists() else "no_work"
             code = project.completion_code if worked.exists() else None
             return NextTake(None, state, code)
-        return NextTake(assignment, "assigned")
+        return NextTake(claimed, "assigned")
 
 
 def _claim_free_slot(*, project: AnnotationProject, rater, now) -> Assignment | None:
@@ -152,7 +158,7 @@ def _claim_free_slot(*, project: AnnotationProject, rater, now) -> Assignment | 
 
 def assignment_submit(*, assignment: Assignment, user) -> Assignment:
     """Return the assignment submitted; raise SubmitProblems listing what is missing."""
-    from annotator.qualification import qualification_evaluate
+    from annotator.services.qualification import qualification_evaluate
 
     with transaction.atomic():
         assignment = (

@@ -10,14 +10,16 @@ import shutil
 import uuid
 from dataclasses import astuple, dataclass, fields
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from django.utils import timezone
 
 from annotator.models import AnnotationProject, Take, TakeFile
-from annotator.project_agreement import project_agreement_report
-from annotator.ratings import project_ratings
+from annotator.selectors.agreement import project_agreement_report
+from annotator.selectors.annotations import project_annotations
 from annotator.take_sources import file_sha256
+from common.errors import DomainError
 from common.spreadsheet import csv_writer, spreadsheet_text
 from core_model.formats import SEM_LEVEL_LABELS, EmoRow, SemRow, write_emo, write_sem
 from core_model.labels import fusion
@@ -60,8 +62,13 @@ FILE_DESCRIPTIONS = {
 }
 
 
-class ExportError(Exception):
+class ExportError(DomainError):
     """An export that cannot be written; nothing was left at the destination."""
+
+    status = 400
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__("export", message)
 
 
 @dataclass(frozen=True)
@@ -119,7 +126,7 @@ def read_gestures(path: Path) -> list[GestureRow]:
         ]
 
 
-def _semantic_files(ratings, work: Path, *, fps: float, mode: str) -> dict:
+def _semantic_files(ratings, work: Path, *, fps: float, mode: fusion.FusionMode) -> dict:
     take: Take = ratings.take
     fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=fps, mode=mode)
     runs = fused.runs("score", "consensus_level", "consensus_keyword")
@@ -255,7 +262,7 @@ def labels_export(
     try:
         takes: dict[str, dict] = {}
         for project in projects:
-            for ratings in project_ratings(project, fps=fps):
+            for ratings in project_annotations(project, fps=fps):
                 if not ratings.raters:
                     continue
                 entry = takes.setdefault(
@@ -263,7 +270,9 @@ def labels_export(
                     {"frames": ratings.n_frames, "duration": ratings.take.duration},
                 )
                 if project.kind == AnnotationProject.Kind.SEMANTIC:
-                    entry.update(_semantic_files(ratings, work, fps=fps, mode=mode))
+                    entry.update(
+                        _semantic_files(ratings, work, fps=fps, mode=cast(fusion.FusionMode, mode))
+                    )
                 else:
                     entry.update(_emotion_files(ratings, work, fps=fps))
                 if with_media and "media" not in entry:

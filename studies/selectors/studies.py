@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from datetime import datetime
 
 from django.db.models import Count, F, Q, QuerySet
+from django.utils import timezone
 
 from studies.models import Participant, Rating, Stimulus, Study, Trial
-from studies.participation import stimulus_load
 
 METRIC_KEYS = ("srgr", "srgr_mean", "pck", "l1_diversity", "beat_align")
 
@@ -40,7 +41,7 @@ def study_participant_counts(study: Study) -> dict[str, int]:
 def study_stimuli(study: Study) -> list[Stimulus]:
     """Return the study's stimuli, each with `ratings` (rated clips) and `load` (rated or leased)."""
     load = stimulus_load(study)
-    stimuli = list(
+    stimuli: list[Stimulus] = list(
         study.stimuli.select_related("take", "motion_take")
         .annotate(
             rated=Count(
@@ -53,8 +54,8 @@ def study_stimuli(study: Study) -> list[Stimulus]:
         .order_by("source_segment", "method")
     )
     for stimulus in stimuli:
-        stimulus.load = load.get(stimulus.pk, 0)
-    return stimuli
+        stimulus.load = load.get(stimulus.pk, 0)  # type: ignore[attr-defined]
+    return list(stimuli)
 
 
 def study_methods(study: Study) -> list[dict]:
@@ -78,7 +79,6 @@ def study_methods(study: Study) -> list[dict]:
 
 def participant_by_token(token: str) -> Participant | None:
     """Return the participant this token addresses (None for an unknown token)."""
-    # get(), not first(): first() sorts by the default ordering, which joins the study again.
     try:
         return Participant.objects.select_related("study").get(token=token)
     except Participant.DoesNotExist:
@@ -95,10 +95,8 @@ def participant_trial(participant: Participant, seq: int) -> Trial | None:
 
 def participant_progress(participant: Participant) -> dict:
     """Return {clips, rated_clips, parts}: clip count, clips fully rated, trials per position."""
-    rows = (
-        participant.trials.order_by()  # the default ordering would join the participant and study
-        .values("position")
-        .annotate(open=Count("pk", filter=Q(rated_at__isnull=True)), parts=Count("pk"))
+    rows = participant.trials.values("position").annotate(
+        open=Count("pk", filter=Q(rated_at__isnull=True)), parts=Count("pk")
     )
     return {
         "clips": len(rows),
@@ -170,7 +168,6 @@ def study_fast_plays(study: Study) -> dict[int, int]:
             participant__study=study,
             play_wall_seconds__lt=F("stimulus__end") - F("stimulus__start"),
         )
-        .order_by()
         .values("participant_id")
         .annotate(n=Count("pk"))
     )
@@ -211,7 +208,11 @@ def study_rating_rows(study: Study, *, include_attention: bool = True) -> list[R
             value=r.value,
         )
         for r in ratings.order_by(
-            "trial__participant__started_at", "trial__participant_id", "trial__seq", "question"
+            "trial__participant__started_at",
+            "trial__participant_id",
+            "trial__seq",
+            "question__order",
+            "question_id",
         )
     ]
 
@@ -243,3 +244,32 @@ def metric_number(value) -> float:
         return float(value)
     except (TypeError, ValueError):
         return math.nan
+
+
+def stimulus_load(
+    study: Study, now=None, *, stimulus_ids: Iterable[int] | None = None
+) -> dict[int, int]:
+    """Return, per stimulus of the study, how many playlists rated it or hold it under a lease.
+
+    stimulus_ids: the study's stimuli when the caller has them (spares reading them here).
+    """
+    now = now or timezone.now()
+    if stimulus_ids is None:
+        stimulus_ids = study.stimuli.values_list("pk", flat=True)
+    rated = Q(rated_at__isnull=False) & ~Q(participant__status=Participant.Status.EXCLUDED)
+    leased = Q(
+        rated_at__isnull=True,
+        participant__status=Participant.Status.ACTIVE,
+        participant__leased_until__gt=now,
+    )
+    # From the trials of the study's participants, grouped by clip: one join, not one per clip.
+    # It runs under the study's lock at every arrival, so it must stay cheap as playlists grow.
+    counted = (
+        Trial.objects.filter(participant__study=study, is_attention=False, part=0)
+        .filter(rated | leased)
+        .values_list("stimulus_id")
+        .annotate(load=Count("pk"))
+    )
+    load = dict.fromkeys(stimulus_ids, 0)
+    load.update(counted)
+    return load
