@@ -7,7 +7,7 @@ from django.db import migrations, models
 
 class Migration(migrations.Migration):
     dependencies = [
-        ("annotator", "0003_rater_external_id_unique"),
+        ("annotator", "0004_drop_fk_ordering"),
         migrations.swappable_dependency(settings.AUTH_USER_MODEL),
     ]
 
