@@ -17,11 +17,12 @@ from pydantic import ConfigDict
 
 from annotator import selectors
 from annotator.models import Assignment
-from annotator.services.assignments import assignment_next, assignment_submit
-from annotator.services.leases import assignment_lease_renew
-from annotator.services.segments import (
+from annotator.services import (
     AssignmentReadOnly,
     SegmentData,
+    assignment_lease_renew,
+    assignment_next,
+    assignment_submit,
     segment_delete,
     segment_put,
 )

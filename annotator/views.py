@@ -23,30 +23,30 @@ from django.views.decorators.http import require_POST
 from annotator import selectors
 from annotator.forms import RaterInviteForm, TakeUploadForm
 from annotator.models import AnnotationProject, Assignment, ImportJob, TakeFile
+from annotator.selectors import project_annotations
 from annotator.selectors.agreement import (
     DEFAULT_RESAMPLES,
     counts_text,
     interval_text,
     project_agreement_report_cached,
 )
-from annotator.selectors.annotations import project_annotations
 from annotator.services import (
-    import_job_create,
-    import_jobs_recover,
-    project_annotators_add,
-    project_get_or_create,
-)
-from annotator.services.assignments import (
+    AssignmentReadOnly,
+    ExportError,
     assignment_gold_start,
     assignment_next,
     assignment_reassign,
     assignment_release,
     assignment_reopen,
+    import_job_create,
+    import_jobs_recover,
+    labels_export,
+    project_annotators_add,
+    project_get_or_create,
     project_take_gold_set,
+    rater_join,
+    raters_invite,
 )
-from annotator.services.label_export import ExportError, labels_export
-from annotator.services.onboarding import rater_join, raters_invite
-from annotator.services.segments import AssignmentReadOnly
 from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
 from common.http_ranges import ranged_file_response
 from common.spreadsheet import csv_writer

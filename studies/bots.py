@@ -24,7 +24,7 @@ from django.urls import reverse
 from django.utils import timezone
 
 from studies.models import Participant, Study, Trial
-from studies.services.participation import trial_questions
+from studies.services import trial_questions
 
 # Hidden quality of each stimulus kind as a share of the scale (0 = lowest, 1 = highest).
 DEFAULT_QUALITY = {

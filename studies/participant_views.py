@@ -26,7 +26,7 @@ from studies import selectors
 from studies.forms import DemographicsForm
 from studies.media_keys import media_key_make, media_key_read
 from studies.models import Participant, Stimulus, Study, Trial
-from studies.services.participation import (
+from studies.services import (
     DuplicateParticipant,
     RatingRefused,
     StudyNotOpen,

@@ -322,7 +322,7 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
                 ET.SubElement(ref, "ANNOTATION_VALUE").text = value
             tier_elements.append(element)
             continue
-        for index, (start, end, value) in enumerate(items):
+        for index, (start, end, value) in enumerate(tier_items):
             annotation_id += 1
             aid = f"a{annotation_id}"
             wrapper = ET.SubElement(element, "ANNOTATION")

@@ -7,7 +7,7 @@ from pathlib import Path
 from django.core.management.base import BaseCommand, CommandError
 
 from annotator.models import AnnotationProject
-from annotator.services.interchange import eaf_export
+from annotator.services import eaf_export
 from core_model.atomic import atomic_files_in
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from django.core.management.base import BaseCommand, CommandError
 
 from annotator.models import AnnotationProject
-from annotator.services.label_export import ExportError, labels_export
+from annotator.services import ExportError, labels_export
 
 
 class Command(BaseCommand):

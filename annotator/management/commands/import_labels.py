@@ -7,7 +7,7 @@ from pathlib import Path
 from django.core.management.base import BaseCommand, CommandError
 
 from annotator.models import AnnotationProject
-from annotator.services.label_import import LabelImportError, labels_import
+from annotator.services import LabelImportError, labels_import
 
 
 class Command(BaseCommand):

@@ -8,8 +8,7 @@ from pathlib import Path
 from django.core.management.base import BaseCommand, CommandError
 
 from annotator.models import AnnotationProject
-from annotator.services.interchange import via3_import
-from annotator.services.label_import import LabelImportError
+from annotator.services import LabelImportError, via3_import
 
 
 class Command(BaseCommand):
