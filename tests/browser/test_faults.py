@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from django.urls import reverse
 from playwright.sync_api import expect
 
 from scripts.devserver import free_port, stop_server, wait_until_listening
@@ -118,7 +119,7 @@ def app(tmp_path_factory):
 def open_tool(page, app: AppServer, user: str) -> int:
     """Log in as `user`, open the semantic project's next take; return the assignment id."""
     log_in(page, app, app.credentials, user=user)
-    page.goto(f"{app.url}/work/{SEMANTIC}/")
+    page.goto(app.url + reverse("annotator:work", args=[SEMANTIC]))
     page.wait_for_url(re.compile(r".*/annotate/\d+/$"))
     wait_ready(page)
     return int(re.search(r"/annotate/(\d+)/", page.url).group(1))

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 from django.core.management import call_command
+from django.urls import reverse
 from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 from playwright.sync_api import expect
@@ -45,7 +46,7 @@ def log_in(page, live_server, credentials, user="annotator1"):
 
 def open_tool(page, live_server, project=SEMANTIC):
     """Open the project's next take in the tool; return its Assignment."""
-    page.goto(f"{live_server.url}/work/{project}/")
+    page.goto(live_server.url + reverse("annotator:work", args=[project]))
     page.wait_for_url(re.compile(r".*/annotate/\d+/$"))
     wait_ready(page)
     assignment_id = int(re.search(r"/annotate/(\d+)/", page.url).group(1))
@@ -266,7 +267,7 @@ def test_network_cut_lost_responses_and_a_crash_lose_nothing_and_duplicate_nothi
     assert Segment.objects.get(assignment=assignment, start=1.0).related is None
     context.set_offline(False)
     fresh = context.new_page()
-    fresh.goto(f"{live_server.url}/annotate/{assignment.pk}/")
+    fresh.goto(live_server.url + reverse("annotator:tool", args=[assignment.pk]))
     wait_ready(fresh)
     expect(fresh.locator("#tool-message")).to_contain_text("Restored 1 unsent change")
     wait_saved(fresh)
@@ -509,11 +510,13 @@ def test_submit_lists_the_problems_then_submits_and_the_take_becomes_read_only(
     expect(problems).to_contain_text("0:01.000–0:02.000")
     page.locator("#keyword-chips button.chip.inside").first.click()
     page.get_by_role("button", name="Submit").click()
-    page.wait_for_url(re.compile(rf".*/work/{SEMANTIC}/$"))
+    page.wait_for_url(
+        re.compile(".*" + re.escape(reverse("annotator:work", args=[SEMANTIC])) + "$")
+    )
     assignment.refresh_from_db()
     assert assignment.status == Assignment.Status.SUBMITTED
 
-    page.goto(f"{live_server.url}/annotate/{assignment.pk}/")
+    page.goto(live_server.url + reverse("annotator:tool", args=[assignment.pk]))
     wait_ready(page)
     expect(save_state(page)).to_have_text("Read-only")
     expect(segment_rows(page)).to_have_count(1)
