@@ -43,8 +43,8 @@ PY = sys.executable
 sys.path.insert(0, str(REPO))
 from bench._client import manage, server_env, site_prepare  # noqa: E402
 from scripts.devserver import (  # noqa: E402
-    CHROMIUM,
     CHROMIUM_ARGS,
+    chromium_path,
     free_port,
     stop_server,
     wait_until_listening,
@@ -279,9 +279,10 @@ def main() -> None:
     parser.add_argument("--segments", type=int, default=200)
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder")
     args = parser.parse_args()
-    if not shutil.which(CHROMIUM):
+    chromium = chromium_path()
+    if not shutil.which(chromium):
         sys.exit(
-            f"{CHROMIUM} is missing: `scripts/install-system-packages.sh chromium` installs it"
+            f"{chromium} is missing: `scripts/install-system-packages.sh chromium` installs it"
         )
     os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"
     from playwright.sync_api import sync_playwright
@@ -309,7 +310,7 @@ def main() -> None:
         base = f"http://127.0.0.1:{port}"
         url = f"{base}/annotate/{info['assignment']}/"
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            browser = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             try:
                 context = browser.new_context(viewport=VIEWPORT)
                 context.add_init_script(PROBE)

@@ -8,9 +8,9 @@ import socket
 import subprocess
 import time
 
-# Debian's Chromium (playwright cannot download browsers here), with the flags that keep it
-# from reaching for the network at start-up.
-CHROMIUM = "/usr/bin/chromium"
+# Debian's Chromium (playwright cannot download browsers here) unless GESTURELAB_CHROMIUM names
+# another binary, with the flags that keep it from reaching for the network at start-up.
+CHROMIUM_DEFAULT = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -19,6 +19,11 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
+
+
+def chromium_path() -> str:
+    """Return the Chromium binary to drive: $GESTURELAB_CHROMIUM, else Debian's /usr/bin/chromium."""
+    return os.environ.get("GESTURELAB_CHROMIUM") or CHROMIUM_DEFAULT
 
 
 def free_port() -> int:

@@ -29,8 +29,8 @@ REPO = Path(__file__).resolve().parent.parent
 PY = sys.executable
 sys.path.insert(0, str(REPO))
 from scripts.devserver import (  # noqa: E402
-    CHROMIUM,
     CHROMIUM_ARGS,
+    chromium_path,
     free_port,
     stop_server,
     wait_until_listening,
@@ -331,9 +331,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder")
     args = parser.parse_args()
-    if not shutil.which(CHROMIUM):
+    chromium = chromium_path()
+    if not shutil.which(chromium):
         sys.exit(
-            f"{CHROMIUM} is missing: `scripts/install-system-packages.sh chromium` installs it"
+            f"{chromium} is missing: `scripts/install-system-packages.sh chromium` installs it"
         )
     from playwright.sync_api import sync_playwright
 
@@ -359,7 +360,7 @@ def main() -> None:
         IMG.mkdir(parents=True, exist_ok=True)
         print("Screenshots:")
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            browser = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             try:
                 context = browser.new_context(viewport=VIEWPORT)
                 rater = Rater(context.new_page(), base)

@@ -7,20 +7,21 @@ import shutil
 
 import pytest
 
-from scripts.devserver import CHROMIUM, CHROMIUM_ARGS
+from scripts.devserver import CHROMIUM_ARGS, chromium_path
 
 
 @pytest.fixture(scope="session")
 def browser():
-    if not shutil.which(CHROMIUM):
-        pytest.fail(f"{CHROMIUM} is missing: run `make test`, which installs Debian's chromium")
+    chromium = chromium_path()
+    if not shutil.which(chromium):
+        pytest.fail(f"{chromium} is missing: run `make test`, which installs Debian's chromium")
     # Playwright's sync API runs an event loop in this thread; Django's ORM calls made
     # by fixtures here are still synchronous.
     os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
         yield browser
         browser.close()
 
