@@ -34,7 +34,7 @@ from annotator.segments import (
 )
 from common.busy import busy_response, database_busy
 from common.envelope import error_body
-from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS
+from core_model.formats import EMOTION_CLASS_MAX, SEM_FLAG_LABELS, SEM_LEVEL_MAX, label_vocabulary
 
 api = NinjaAPI(
     title="GestureLab annotation API",
@@ -84,9 +84,9 @@ class SegmentWrite(StrictInput):
     start: float = Field(ge=0)
     end: float = Field(gt=0)
     related: bool | None = None
-    level: int | None = Field(default=None, ge=0, le=10)
-    flag: Literal["", "habit", "need_cut"] = ""
-    emotion: int | None = Field(default=None, ge=0, le=7)
+    level: int | None = Field(default=None, ge=0, le=SEM_LEVEL_MAX)
+    flag: Literal[("", *SEM_FLAG_LABELS)] = ""  # type: ignore[valid-type]
+    emotion: int | None = Field(default=None, ge=0, le=EMOTION_CLASS_MAX)
     # Word indices; the bound is the database column's (a larger one made SQLite overflow: 500).
     keywords: list[Annotated[int, Field(ge=0, le=2**31 - 1)]] = Field(
         default_factory=list, max_length=50
@@ -143,7 +143,12 @@ class EmotionOut(Schema):
 
 
 class LabelsOut(Schema):
+    """BEAT's label vocabulary (core_model.formats.label_vocabulary): the browser has no copy."""
+
     levels: list[LevelOut]
+    types: list[str]
+    graded_types: list[str]
+    intensities: list[str]
     flags: list[str]
     emotions: list[EmotionOut]
 
@@ -262,21 +267,6 @@ def _on_submit_problems(request, exc: SubmitProblems):
 
 # ---------------------------------------------------------------- helpers
 
-_TYPES = ("none", "beat", "deictic", "deictic", "deictic", "iconic", "iconic", "iconic")
-_TYPES += ("metaphoric", "metaphoric", "metaphoric")
-_INTENSITIES = (None, None) + ("low", "mid", "high") * 3
-
-
-def _labels() -> dict:
-    return {
-        "levels": [
-            {"level": i, "label": label, "type": _TYPES[i], "intensity": _INTENSITIES[i]}
-            for i, label in enumerate(SEM_LEVEL_LABELS)
-        ],
-        "flags": list(SEM_FLAG_LABELS),
-        "emotions": [{"id": i, "name": name} for i, name in enumerate(EMOTION_NAMES)],
-    }
-
 
 def _keyword_indices(segment: Segment) -> list[int]:
     known = getattr(segment, "keyword_indices", None)
@@ -345,7 +335,7 @@ def _detail(request: HttpRequest, assignment: Assignment) -> dict:
             },
         },
         "words": list(take.words.values("index", "start", "end", "text")),
-        "labels": _labels(),
+        "labels": label_vocabulary(),
         "segments": [_segment_out(s) for s in segments.order_by("start", "end")],
     }
 

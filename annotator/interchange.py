@@ -14,7 +14,14 @@ from annotator.label_import import (
 )
 from annotator.models import AnnotationProject, Assignment, Take
 from annotator.ratings import project_ratings
-from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS, EmoRow, SemRow
+from core_model.formats import (
+    BEAT_LABEL_FPS,
+    EMOTION_NAMES,
+    SEM_FLAG_LABELS,
+    SEM_LEVEL_LABELS,
+    EmoRow,
+    SemRow,
+)
 from core_model.formats.textgrid import normalize_word
 from core_model.labels import fusion
 
@@ -227,7 +234,7 @@ def _via_keywords(text: str, take: Take, start: float, end: float, *, where: str
     return sorted(set(found))
 
 
-def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> str:
+def eaf_export(*, project: AnnotationProject, take: Take, fps: float = BEAT_LABEL_FPS) -> str:
     """Return an ELAN .eaf document of a take: words, a tier per rater (+ keywords), fused tracks."""
     (ratings,) = project_ratings(project, take=take, fps=fps)
     root = ET.Element(

@@ -19,7 +19,14 @@ from annotator.project_agreement import project_agreement_report
 from annotator.ratings import project_ratings
 from annotator.take_sources import file_sha256
 from common.spreadsheet import csv_writer, spreadsheet_text
-from core_model.formats import SEM_LEVEL_LABELS, EmoRow, SemRow, write_emo, write_sem
+from core_model.formats import (
+    BEAT_LABEL_FPS,
+    SEM_LEVEL_LABELS,
+    EmoRow,
+    SemRow,
+    write_emo,
+    write_sem,
+)
 from core_model.labels import fusion
 
 MANIFEST_FORMAT = "gesturelab-labels/1"
@@ -229,7 +236,7 @@ def labels_export(
     *,
     projects: list[AnnotationProject],
     out_dir: Path,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     mode: str = "product",
     with_media: bool = False,
 ) -> dict:

@@ -11,6 +11,7 @@ from django.db import models
 from django.db.models import Q
 
 from common.worker_recovery import WorkerExecution
+from core_model.formats import EMOTION_CLASS_MAX, SEM_LEVEL_MAX
 
 
 def take_upload_path(instance: TakeFile, filename: str) -> str:
@@ -115,7 +116,7 @@ class AnnotationProject(models.Model):
         null=True,
         blank=True,
         default=2,
-        validators=[MaxValueValidator(10)],
+        validators=[MaxValueValidator(SEM_LEVEL_MAX)],
         help_text="Semantic segments of this level or higher need a keyword; empty = never.",
     )
     allow_overlaps = models.BooleanField(
@@ -258,11 +259,11 @@ class Segment(models.Model):
     end = models.FloatField()
     related = models.BooleanField(null=True, blank=True)
     level = models.PositiveSmallIntegerField(
-        null=True, blank=True, validators=[MaxValueValidator(10)]
+        null=True, blank=True, validators=[MaxValueValidator(SEM_LEVEL_MAX)]
     )
     flag = models.CharField(max_length=10, choices=Flag.choices, default="", blank=True)
     emotion = models.PositiveSmallIntegerField(
-        null=True, blank=True, validators=[MaxValueValidator(7)]
+        null=True, blank=True, validators=[MaxValueValidator(EMOTION_CLASS_MAX)]
     )
     keywords = models.ManyToManyField(Word, blank=True, related_name="segments")
     version = models.PositiveIntegerField(default=1)

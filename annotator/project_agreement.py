@@ -16,9 +16,9 @@ from django.core.cache import caches
 
 from annotator import selectors
 from annotator.models import AnnotationProject, Assignment, ProjectTake, Qualification
-from annotator.qualification import QUALIFICATION_FPS, gold_agreement, gold_score
+from annotator.qualification import gold_agreement, gold_score
 from annotator.ratings import TakeRatings, project_ratings
-from core_model.formats import EMOTION_NAMES, SEM_LEVEL_LABELS
+from core_model.formats import BEAT_LABEL_FPS, EMOTION_NAMES, SEM_LEVEL_LABELS
 from core_model.labels import agreement, fusion
 
 # The page and `manage.py agreement` both default to these, so their intervals are the same.
@@ -295,7 +295,7 @@ def _interval(interval: agreement.Interval) -> dict:
 def project_agreement_report(
     project: AnnotationProject,
     *,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     resamples: int = DEFAULT_RESAMPLES,
     flag_below: float = DEFAULT_FLAG_BELOW,
     seed: int = DEFAULT_SEED,
@@ -395,7 +395,7 @@ def gold_report(project: AnnotationProject) -> dict:
     )
     report = {
         "measure": GOLD_MEASURES[project.kind],
-        "fps": QUALIFICATION_FPS,
+        "fps": BEAT_LABEL_FPS,
         "threshold": project.qualification_threshold,
         "takes": [gold.take.stem for gold in golds],
         "raters": [],

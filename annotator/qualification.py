@@ -10,17 +10,16 @@ from django.utils import timezone
 
 from annotator.models import AnnotationProject, Assignment, ProjectTake, Qualification
 from annotator.selectors import assignment_segment_arrays
+from core_model.formats import BEAT_LABEL_FPS
 from core_model.labels import agreement, fusion
-
-QUALIFICATION_FPS = 15.0
 
 
 def gold_agreement(*, gold: Assignment, candidate: Assignment, kind: str) -> agreement.Measure:
     """Return a rater's agreement with gold on one take: presence κ (semantic) or accuracy (emotion)."""
-    n_frames = fusion.frame_count(gold.take.duration, QUALIFICATION_FPS)
+    n_frames = fusion.frame_count(gold.take.duration, BEAT_LABEL_FPS)
     raters = [assignment_segment_arrays(gold), assignment_segment_arrays(candidate)]
     if kind == AnnotationProject.Kind.SEMANTIC:
-        levels = fusion.label_matrix(raters, n_frames=n_frames, fps=QUALIFICATION_FPS, fill=0)
+        levels = fusion.label_matrix(raters, n_frames=n_frames, fps=BEAT_LABEL_FPS, fill=0)
         presence = (levels >= 1).astype(np.int16)
         kappa = agreement.cohen_kappa(presence).pair(0, 1)
         if kappa.defined:
@@ -30,7 +29,7 @@ def gold_agreement(*, gold: Assignment, candidate: Assignment, kind: str) -> agr
         raw = agreement.percent_agreement(presence).pair(0, 1)
         return agreement.Measure(raw.value, f"κ undefined ({kappa.reason}); raw agreement", raw.n)
     classes = fusion.label_matrix(
-        raters, n_frames=n_frames, fps=QUALIFICATION_FPS, fill=fusion.NO_LABEL
+        raters, n_frames=n_frames, fps=BEAT_LABEL_FPS, fill=fusion.NO_LABEL
     )
     return agreement.percent_agreement(classes).pair(0, 1)
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from django.db.models import Prefetch
 
 from annotator.models import AnnotationProject, Assignment, Qualification, Segment, Take
+from core_model.formats import BEAT_LABEL_FPS
 from core_model.labels import fusion
 
 
@@ -34,7 +35,7 @@ def segments_as_arrays(rows: list[Segment], *, semantic: bool) -> fusion.Segment
 
 
 def project_ratings(
-    project: AnnotationProject, *, fps: float = 15.0, take: Take | None = None
+    project: AnnotationProject, *, fps: float = BEAT_LABEL_FPS, take: Take | None = None
 ) -> list[TakeRatings]:
     """Return, per take, the counted raters' segments: submitted work, qualified, not excluded.
 

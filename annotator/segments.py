@@ -11,6 +11,7 @@ from django.db.models import Q
 from annotator.leases import assignment_lease_check, assignment_lease_renew
 from annotator.models import AnnotationProject, Assignment, Segment, Word
 from annotator.selectors import assignments_visible_to
+from core_model.formats import EMOTION_CLASS_MAX, SEM_LEVEL_MAX
 
 # Segment edges are stored at millisecond resolution (DESIGN §3).
 TIME_DECIMALS = 3
@@ -89,15 +90,17 @@ def _validated(data: SegmentData, *, assignment: Assignment) -> SegmentData:
     if project.kind == AnnotationProject.Kind.SEMANTIC:
         if data.emotion is not None:
             raise SegmentProblem("semantic segments carry no emotion", field="emotion")
-        if data.level is not None and not 0 <= data.level <= 10:
-            raise SegmentProblem("the level must be 0–10", field="level")
+        if data.level is not None and not 0 <= data.level <= SEM_LEVEL_MAX:
+            raise SegmentProblem(f"the level must be 0–{SEM_LEVEL_MAX}", field="level")
         if data.flag not in Segment.Flag.values:
             raise SegmentProblem(f"unknown flag {data.flag!r}", field="flag")
     else:
         if data.level is not None or data.keywords or data.flag:
             raise SegmentProblem("emotion segments carry no level, flag or keywords", field="level")
-        if data.emotion is not None and not 0 <= data.emotion <= 7:
-            raise SegmentProblem("the emotion class must be 0–7", field="emotion")
+        if data.emotion is not None and not 0 <= data.emotion <= EMOTION_CLASS_MAX:
+            raise SegmentProblem(
+                f"the emotion class must be 0–{EMOTION_CLASS_MAX}", field="emotion"
+            )
     return SegmentData(
         start=start,
         end=end,

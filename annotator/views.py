@@ -51,6 +51,7 @@ from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upl
 from common.http_ranges import ranged_file_response
 from common.spreadsheet import csv_writer
 from common.worker_recovery import execution_is_stale
+from core_model.formats import BEAT_LABEL_FPS
 from core_model.labels import fusion
 from core_model.plots import svg as plots
 
@@ -292,7 +293,7 @@ def labels_download(request: HttpRequest, slug: str) -> HttpResponse:
     mode = request.GET.get("mode", "product")
     with_media = request.GET.get("with_media") == "1"
     try:
-        fps = float(request.GET.get("fps", "15"))
+        fps = float(request.GET.get("fps", str(BEAT_LABEL_FPS)))
     except ValueError:
         return HttpResponse("fps must be a number", status=400)
     Path(settings.VAR_DIR).mkdir(parents=True, exist_ok=True)
@@ -382,7 +383,7 @@ def take_agreement(request: HttpRequest, slug: str, stem: str) -> HttpResponse:
         duration=take.duration,
         raters=rows,
         fused=fused if ratings.raters else None,
-        fps=15.0,
+        fps=BEAT_LABEL_FPS,
         kind=project.kind,
     )
     report = project_agreement_report_cached(project, resamples=0)

@@ -36,6 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from core_model.formats import EMOTION_CLASSES  # noqa: E402
 from core_model.labels.agreement import krippendorff_alpha  # noqa: E402
 from core_model.labels.fusion import Segments, frame_count, fuse_emotion, fuse_semantic  # noqa: E402
 
@@ -143,7 +144,7 @@ def bench_fusion(args: argparse.Namespace) -> dict:
         frame_bytes = sum(getattr(fused, name).nbytes for name in FRAME_ARRAYS)
         if len(times) < args.repeats:
             del fused
-    emotion = [Segments(r.starts, r.ends, r.values % 8) for r in raters]
+    emotion = [Segments(r.starts, r.ends, r.values % EMOTION_CLASSES) for r in raters]
     start = time.perf_counter()
     fuse_emotion(emotion, n_frames=n_frames, fps=args.fps)
     emotion_seconds = time.perf_counter() - start

@@ -7,10 +7,9 @@ import math
 
 import numpy as np
 
-from core_model.formats import Audio, BvhMotion, audio_to_mono
+from core_model.formats import BEAT_LABEL_FPS, Audio, BvhMotion, audio_to_mono
 from core_model.metrics.service import take_metrics
 
-LABEL_FPS = 15.0
 MIN_CLIP_SECONDS = 0.5
 MAX_CLIP_SECONDS = 120.0
 DEFAULT_NOISE_DEGREES = 5.0
@@ -107,7 +106,7 @@ def audio_window(audio: Audio, start: float, end: float) -> Audio:
     return Audio(mono.samples[first:last].copy(), mono.sample_rate)
 
 
-def semantic_window(scores: np.ndarray, start: float, end: float, fps: float = LABEL_FPS):
+def semantic_window(scores: np.ndarray, start: float, end: float, fps: float = BEAT_LABEL_FPS):
     """Return the fused per-frame semantic scores (at `fps`) that fall inside the window."""
     first, last = frame_span(start, end, fps)
     window = np.zeros(max(0, last - first), dtype=np.float64)

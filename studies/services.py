@@ -30,6 +30,7 @@ from common.worker_recovery import (
 )
 from core_model import clips
 from core_model.formats import (
+    BEAT_LABEL_FPS,
     Audio,
     BvhMotion,
     FormatError,
@@ -214,14 +215,14 @@ def _take_audio(take: Take) -> Audio:
 
 def take_semantic_scores(take: Take, project: AnnotationProject | None) -> np.ndarray:
     """Return the take's fused semantic score per frame at 15 fps (zeros without labels)."""
-    n_frames = fusion.frame_count(take.duration, clips.LABEL_FPS)
+    n_frames = fusion.frame_count(take.duration, BEAT_LABEL_FPS)
     if project is None:
         return np.zeros(n_frames)
-    rated = project_ratings(project, fps=clips.LABEL_FPS, take=take)
+    rated = project_ratings(project, fps=BEAT_LABEL_FPS, take=take)
     if not rated:
         return np.zeros(n_frames)
     (ratings,) = rated
-    fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=clips.LABEL_FPS)
+    fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=BEAT_LABEL_FPS)
     return np.asarray(fused.score, dtype=np.float64)
 
 

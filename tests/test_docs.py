@@ -9,6 +9,8 @@ import json
 import re
 from pathlib import Path
 
+from core_model.formats import EMOTION_NAMES
+
 REPO = Path(__file__).resolve().parent.parent
 KEYS_JS = REPO / "static" / "annotator" / "keys.js"
 GUIDE = REPO / "docs" / "ANNOTATING.md"
@@ -30,11 +32,11 @@ def bound_keys() -> set[str]:
     arrays = re.findall(r"keys:\s*\[((?:\s*" + _STRING + r"\s*,?)+)\]", source)
     for array in arrays:
         keys.update(json.loads(s) for s in re.findall(_STRING, array))
-    # The emotion classes are bound in a loop: keys: [String(id)] for id in [lo, hi).
+    # The emotion classes are bound in a loop over the API's emotions: keys: [String(id)].
     if "keys: [String(id)]" in source:
-        loop = re.search(r"for \(let id = (\d+); id < (\d+); id \+= 1\)", source)
+        loop = re.search(r"for \(const \{ id \} of labels\?\.emotions", source)
         assert loop, "keys.js binds keys: [String(id)] in a loop this test does not recognise"
-        keys.update(str(i) for i in range(int(loop.group(1)), int(loop.group(2))))
+        keys.update(str(i) for i in range(len(EMOTION_NAMES)))
     every_keys = len(re.findall(r"\bkeys:", source))
     assert len(arrays) + ("keys: [String(id)]" in source) == every_keys, (
         "a binding's keys are not a list of string literals; teach tests/test_docs.py to read it"

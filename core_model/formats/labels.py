@@ -24,6 +24,9 @@ from dataclasses import dataclass
 
 from .errors import FormatError, decode_utf8
 
+# The one definition of BEAT's label vocabulary (DESIGN §2): Python imports it from here and the
+# browser reads label_vocabulary() from the assignment API.
+
 # BEAT's loader reads sem/emo labels on a 15 fps frame grid (frame i at t = i / 15).
 BEAT_LABEL_FPS = 15.0
 SEM_LEVEL_LABELS: tuple[str, ...] = (
@@ -39,6 +42,18 @@ SEM_LEVEL_LABELS: tuple[str, ...] = (
     "09_metaphoric_m",
     "10_metaphoric_h",
 )
+# Level n is SEM_LEVEL_TYPES[n] at SEM_LEVEL_INTENSITIES[n]: none, beat, then each graded type
+# at low, mid and high.
+SEM_TYPES: tuple[str, ...] = ("none", "beat", "deictic", "iconic", "metaphoric")
+SEM_GRADED_TYPES: tuple[str, ...] = ("deictic", "iconic", "metaphoric")
+SEM_INTENSITIES: tuple[str, ...] = ("low", "mid", "high")
+SEM_LEVEL_TYPES: tuple[str, ...] = ("none", "beat") + tuple(
+    kind for kind in SEM_GRADED_TYPES for _ in SEM_INTENSITIES
+)
+SEM_LEVEL_INTENSITIES: tuple[str | None, ...] = (None, None) + SEM_INTENSITIES * len(
+    SEM_GRADED_TYPES
+)
+SEM_LEVEL_MAX = len(SEM_LEVEL_LABELS) - 1
 SEM_FLAG_LABELS: tuple[str, ...] = ("habit", "need_cut")
 EMOTION_NAMES: tuple[str, ...] = (
     "neutral",
@@ -50,15 +65,34 @@ EMOTION_NAMES: tuple[str, ...] = (
     "fear",
     "disgust",
 )
+EMOTION_CLASSES = len(EMOTION_NAMES)
+EMOTION_CLASS_MAX = EMOTION_CLASSES - 1
 _EMOTION_SPELLINGS = {name: i for i, name in enumerate(EMOTION_NAMES)} | {"netural": 0}
 _LEVEL_PREFIX = re.compile(r"([0-9]{2})(?:_|$)")
 _SEP = re.compile(r"[ \t]+")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 
 
+def label_vocabulary() -> dict:
+    """Return the levels, types, intensities, flags and emotions as the browser reads them."""
+    return {
+        "levels": [
+            {"level": level, "label": label, "type": kind, "intensity": intensity}
+            for level, (label, kind, intensity) in enumerate(
+                zip(SEM_LEVEL_LABELS, SEM_LEVEL_TYPES, SEM_LEVEL_INTENSITIES, strict=True)
+            )
+        ],
+        "types": list(SEM_TYPES),
+        "graded_types": list(SEM_GRADED_TYPES),
+        "intensities": list(SEM_INTENSITIES),
+        "flags": list(SEM_FLAG_LABELS),
+        "emotions": [{"id": i, "name": name} for i, name in enumerate(EMOTION_NAMES)],
+    }
+
+
 def _level_of(label: str) -> int | None:
     found = _LEVEL_PREFIX.match(label)
-    if found and 0 <= int(found.group(1)) <= 10:
+    if found and 0 <= int(found.group(1)) <= SEM_LEVEL_MAX:
         return int(found.group(1))
     return None
 
@@ -176,8 +210,10 @@ def read_emo(path: str | os.PathLike[str]) -> list[EmoRow]:
         name, start, end, duration, class_text = fields
         a, b = _times(start, end, duration, path, number)
         value = _number(class_text, "class", path, number)
-        if value != int(value) or not 0 <= value <= 7:
-            raise FormatError(path, f"class {class_text!r} is not an id 0-7", line=number)
+        if value != int(value) or not 0 <= value <= EMOTION_CLASS_MAX:
+            raise FormatError(
+                path, f"class {class_text!r} is not an id 0-{EMOTION_CLASS_MAX}", line=number
+            )
         class_id = int(value)
         word = re.sub(r"^\d+_", "", name).lower()
         if name and word not in _EMOTION_SPELLINGS:

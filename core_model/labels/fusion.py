@@ -21,10 +21,11 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from core_model.formats.labels import BEAT_LABEL_FPS, EMOTION_CLASSES, SEM_LEVEL_MAX
+
 FusionMode = Literal["product", "segment", "keyword"]
 FUSION_MODES: tuple[FusionMode, ...] = ("product", "segment", "keyword")
-MAX_LEVEL = 10
-EMOTION_CLASSES = 8
+MAX_LEVEL = SEM_LEVEL_MAX
 NEUTRAL = 0
 NO_LABEL = -1
 # Above this rate half a frame is shorter than the 0.5 ms that rounding times to ms may move a
@@ -37,7 +38,7 @@ IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
 
-def frame_count(duration: float, fps: float = 15.0) -> int:
+def frame_count(duration: float, fps: float = BEAT_LABEL_FPS) -> int:
     """Return N = floor(duration·fps), the number of grid frames of a take."""
     _check_fps(fps)
     if not math.isfinite(duration) or duration < 0:
@@ -47,7 +48,7 @@ def frame_count(duration: float, fps: float = 15.0) -> int:
     return int(math.floor(duration * fps + 1e-9))
 
 
-def frame_times(n_frames: int, fps: float = 15.0) -> FloatArray:
+def frame_times(n_frames: int, fps: float = BEAT_LABEL_FPS) -> FloatArray:
     """Return t_i = i/fps for i = 0..n_frames-1 (float64, the exact values the BEAT rule compares)."""
     _check_fps(fps)
     return np.arange(n_frames, dtype=np.float64) / fps
@@ -317,7 +318,7 @@ def segments_to_frames(
     values: npt.ArrayLike,
     *,
     n_frames: int,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     fill: float | int = 0,
 ) -> np.ndarray:
     """Return per-frame values by BEAT's rule: the first row (in the given order) with
@@ -339,7 +340,7 @@ def segments_to_frames(
 
 
 def frame_ranges(
-    starts: npt.ArrayLike, ends: npt.ArrayLike, *, n_frames: int, fps: float = 15.0
+    starts: npt.ArrayLike, ends: npt.ArrayLike, *, n_frames: int, fps: float = BEAT_LABEL_FPS
 ) -> tuple[IntArray, IntArray]:
     """Return (first, stop): segment k covers frames first[k] ≤ i < stop[k] of the grid
     (first == stop when it covers none), by start ≤ i/fps ≤ end in float64."""
@@ -370,7 +371,7 @@ def label_matrix(
     raters: Sequence[Segments],
     *,
     n_frames: int,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     fill: int = NO_LABEL,
     dtype: npt.DTypeLike = np.int16,
 ) -> np.ndarray:
@@ -394,7 +395,7 @@ def label_matrix(
     return matrix
 
 
-def frames_to_runs(*columns: npt.ArrayLike, fps: float = 15.0) -> FrameRuns:
+def frames_to_runs(*columns: npt.ArrayLike, fps: float = BEAT_LABEL_FPS) -> FrameRuns:
     """Return the runs of frames on which every column is constant, with BEAT row times:
     start = (a − ½)/fps (0 for frame 0), end = (b + ½)/fps, rounded to ms.
 
@@ -450,7 +451,7 @@ def fuse_semantic(
     raters: Sequence[Segments],
     *,
     n_frames: int,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     mode: FusionMode = "product",
 ) -> SemanticFusion:
     """Return the fused semantic scores of one take (DESIGN §5) from each rater's segments
@@ -644,7 +645,7 @@ def fuse_emotion(
     raters: Sequence[Segments],
     *,
     n_frames: int,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     n_classes: int = EMOTION_CLASSES,
 ) -> EmotionFusion:
     """Return the fused emotion labels of one take (DESIGN §5) from each rater's segments

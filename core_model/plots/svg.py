@@ -7,7 +7,7 @@ from html import escape
 
 import numpy as np
 
-from core_model.formats import EMOTION_NAMES
+from core_model.formats import EMOTION_CLASSES, EMOTION_NAMES, SEM_LEVEL_TYPES
 
 _PALETTE = (
     "#9aa4b2", "#2463eb", "#0e9384", "#0e9384", "#0e9384", "#c11574", "#c11574", "#c11574",
@@ -173,13 +173,21 @@ def confusion_heatmap(
 
 
 _FUSED_COLOUR = "#101828"
-_SEMANTIC_KEY = (
-    ("no gesture (0)", _PALETTE[0]),
-    ("beat (1)", _PALETTE[1]),
-    ("deictic (2–4)", _PALETTE[2]),
-    ("iconic (5–7)", _PALETTE[5]),
-    ("metaphoric (8–10)", _PALETTE[8]),
-)
+
+
+def _semantic_key() -> tuple[tuple[str, str], ...]:
+    """Return one legend entry per gesture type with its level range and first level's colour."""
+    entries = []
+    for kind in dict.fromkeys(SEM_LEVEL_TYPES):
+        levels = [n for n, t in enumerate(SEM_LEVEL_TYPES) if t == kind]
+        span = str(levels[0]) if len(levels) == 1 else f"{levels[0]}–{levels[-1]}"
+        entries.append(
+            (f"{'no gesture' if kind == 'none' else kind} ({span})", _PALETTE[levels[0]])
+        )
+    return tuple(entries)
+
+
+_SEMANTIC_KEY = _semantic_key()
 
 
 def take_timeline(
@@ -243,7 +251,7 @@ def take_timeline(
             step = plot / fused.size
             for x, value in zip(xs, fused, strict=True):
                 body.append(
-                    f'<rect x="{x:.1f}" y="{base - 30}" width="{step + 0.5:.1f}" height="30" fill="{EMOTION_COLOURS[int(value) % 8]}"/>'
+                    f'<rect x="{x:.1f}" y="{base - 30}" width="{step + 0.5:.1f}" height="30" fill="{EMOTION_COLOURS[int(value) % EMOTION_CLASSES]}"/>'
                 )
     body.append(
         f'<line x1="{left}" y1="{axis_y}" x2="{left + plot}" y2="{axis_y}" stroke="#98a2b3"/>'

@@ -59,7 +59,7 @@ export function buildKeymap({ kind = "semantic", labels = null } = {}) {
       { action: "toggleKeywordHere", keys: ["k"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Toggle the word under the playhead as a keyword of the selected segment" },
     );
   } else {
-    for (let id = 0; id < 8; id += 1) {
+    for (const { id } of labels?.emotions ?? []) {
       bindings.push({
         action: "setEmotion",
         arg: id,

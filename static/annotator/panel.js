@@ -3,7 +3,6 @@
 // segment; emotion: one of the classes), the list of segments, and Submit.
 
 import { formatTime } from "../timeline/viewport.js";
-import { GRADED_TYPES, INTENSITIES } from "./labels.js";
 
 export const KEYWORD_CONTEXT_S = 2;
 
@@ -168,7 +167,7 @@ export class Panel {
 
     const current = this.labels.level(s.level);
     const grid = h("table", { className: "seg-levels" });
-    const head = h("tr", {}, h("th", {}, ""), ...INTENSITIES.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))));
+    const head = h("tr", {}, h("th", {}, ""), ...this.labels.intensities.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))));
     grid.append(head);
     const levelButton = (level, keyHint) => {
       const l = this.labels.level(level);
@@ -197,13 +196,13 @@ export class Panel {
       h("tr", {}, h("th", {}, "beat ", h("kbd", {}, "b")), wide(levelButton(beat, "b"))),
     );
     const typeKey = { deictic: "d", iconic: "i", metaphoric: "m" };
-    for (const type of GRADED_TYPES) {
+    for (const type of this.labels.gradedTypes) {
       grid.append(
         h(
           "tr",
           {},
           h("th", {}, `${type} `, h("kbd", {}, typeKey[type])),
-          ...INTENSITIES.map((intensity, n) =>
+          ...this.labels.intensities.map((intensity, n) =>
             levelButton(this.labels.levelFor(type, intensity), `${typeKey[type]} ${n + 1}`),
           ),
         ),

@@ -6,7 +6,7 @@
 import { Api, ApiError } from "./api.js";
 import { Autosave } from "./autosave.js";
 import { buildKeymap, installKeys, renderHelp } from "./keys.js";
-import { GRADED_TYPES, Labels } from "./labels.js";
+import { Labels } from "./labels.js";
 import { Panel } from "./panel.js";
 import { AnnotationState, EditError } from "./state.js";
 import { createClock, mediaSource, whenReady } from "../player/media.js";
@@ -276,7 +276,7 @@ async function main() {
     }
     edit(() =>
       state.transaction("fill the rest as neutral", () => {
-        for (const [start, end] of gaps) state.create({ start, end, emotion: 0 }, { select: false });
+        for (const [start, end] of gaps) state.create({ start, end, emotion: labels.neutral }, { select: false });
       }),
     );
     showMessage(`Filled ${gaps.length} gap${gaps.length === 1 ? "" : "s"} with neutral.`);
@@ -374,7 +374,7 @@ async function main() {
       const s = needTarget();
       if (!s) return;
       let level;
-      if (GRADED_TYPES.includes(type)) {
+      if (labels.isGraded(type)) {
         const currentIntensity = labels.level(s.level)?.intensity;
         level = labels.levelFor(type, currentIntensity ?? intensityPref ?? "low");
       } else {
@@ -388,7 +388,7 @@ async function main() {
       const s = needTarget();
       if (!s) return;
       const type = labels.level(s.level)?.type;
-      if (GRADED_TYPES.includes(type)) {
+      if (labels.isGraded(type)) {
         edit(() => state.update(s.id, { level: labels.levelFor(type, intensity) }, { label: "intensity" }));
       } else {
         intensityPref = intensity;

@@ -147,8 +147,8 @@ def test_measures_are_named_with_n_and_the_page_resamples_like_the_command(clien
 def test_two_raters_say_what_the_bars_mean_and_gold_agreement_is_shown(client, like_the_demo):
     from sklearn.metrics import cohen_kappa_score
 
-    from annotator.qualification import QUALIFICATION_FPS
     from annotator.ratings import segments_as_arrays
+    from core_model.formats import BEAT_LABEL_FPS
     from core_model.labels import fusion
 
     project, first = like_the_demo
@@ -161,13 +161,13 @@ def test_two_raters_say_what_the_bars_mean_and_gold_agreement_is_shown(client, l
     gold = response.context["report"]["gold"]
     assert gold["takes"] == [first.stem] and gold["threshold"] == project.qualification_threshold
     assert [row["rater"] for row in gold["raters"]] == ["rater_b", "rater_c"]
-    n_frames = fusion.frame_count(first.duration, QUALIFICATION_FPS)
+    n_frames = fusion.frame_count(first.duration, BEAT_LABEL_FPS)
 
     def presence(username):
         assignment = first.assignments.get(rater__username=username)
         rows = list(assignment.segments.filter(deleted=False).order_by("start", "end"))
         segments = segments_as_arrays(rows, semantic=True)
-        levels = fusion.label_matrix([segments], n_frames=n_frames, fps=QUALIFICATION_FPS, fill=0)
+        levels = fusion.label_matrix([segments], n_frames=n_frames, fps=BEAT_LABEL_FPS, fill=0)
         return (levels[0] >= 1).astype(int)
 
     truth = presence("gold-staff")

@@ -10,6 +10,7 @@ from django.test import Client
 
 from annotator.assignment import assignment_next
 from annotator.models import Segment
+from core_model.formats import label_vocabulary
 from tests.annotator.factories import make_rater
 
 pytestmark = pytest.mark.django_db
@@ -43,6 +44,9 @@ def test_assignment_detail_has_words_media_labels(working_rater):
         "intensity": "mid",
     }
     assert body["labels"]["emotions"][0]["name"] == "neutral"
+    assert body["labels"]["graded_types"] == ["deictic", "iconic", "metaphoric"]
+    assert body["labels"]["intensities"] == ["low", "mid", "high"]
+    assert body["labels"] == label_vocabulary()
     media = body["take"]["media"]
     for key in ("audio", "playback_motion", "playback_skeleton", "peaks"):
         assert client.get(media[key]).status_code == 200

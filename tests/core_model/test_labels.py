@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from core_model.formats import (
@@ -171,3 +173,33 @@ def test_non_utf8_and_empty_files(tmp_path):
     assert err.value.line == 1 and "not UTF-8" in err.value.reason
     assert read_sem(write(tmp_path, "", "empty.txt")) == []
     assert read_emo(write(tmp_path, "\n\n", "empty.csv")) == []
+
+
+def test_the_vocabulary_is_consistent_and_is_what_the_js_tests_read():
+    from pathlib import Path
+
+    from core_model.formats import (
+        EMOTION_CLASS_MAX,
+        EMOTION_CLASSES,
+        SEM_GRADED_TYPES,
+        SEM_INTENSITIES,
+        SEM_LEVEL_INTENSITIES,
+        SEM_LEVEL_MAX,
+        SEM_LEVEL_TYPES,
+        SEM_TYPES,
+        label_vocabulary,
+    )
+
+    assert (SEM_LEVEL_MAX, EMOTION_CLASSES, EMOTION_CLASS_MAX) == (10, 8, 7)
+    assert len(SEM_LEVEL_TYPES) == len(SEM_LEVEL_INTENSITIES) == len(SEM_LEVEL_LABELS) == 11
+    # Each level's label spells its type and intensity: 06_iconic_m is iconic at mid.
+    for n, label in enumerate(SEM_LEVEL_LABELS):
+        kind, intensity = SEM_LEVEL_TYPES[n], SEM_LEVEL_INTENSITIES[n]
+        assert label.startswith(f"{n:02d}_")
+        assert kind in SEM_TYPES and (intensity is None) == (kind not in SEM_GRADED_TYPES)
+        if intensity:
+            assert label == f"{n:02d}_{kind}_{intensity[0]}"
+    assert [SEM_LEVEL_INTENSITIES[n] for n in (2, 6, 10)] == list(SEM_INTENSITIES)
+    # tests/js/vocabulary.json stands in for the API in node --test; it must not drift.
+    fixture = Path(__file__).resolve().parents[1] / "js" / "vocabulary.json"
+    assert json.loads(fixture.read_text()) == label_vocabulary()

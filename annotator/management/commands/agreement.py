@@ -14,6 +14,7 @@ from annotator.project_agreement import (
     interval_text,
     project_agreement_report,
 )
+from core_model.formats import BEAT_LABEL_FPS
 
 
 def _format(value: float | None) -> str:
@@ -28,7 +29,12 @@ class Command(BaseCommand):
 
     def add_arguments(self, parser) -> None:
         parser.add_argument("slug")
-        parser.add_argument("--fps", type=float, default=15.0, help="frame grid (default 15)")
+        parser.add_argument(
+            "--fps",
+            type=float,
+            default=BEAT_LABEL_FPS,
+            help=f"frame grid (default {BEAT_LABEL_FPS:g})",
+        )
         parser.add_argument("--json", action="store_true", help="print the report as JSON")
         parser.add_argument(
             "--resamples",

@@ -9,6 +9,7 @@ from django.core.management.base import BaseCommand, CommandError
 from annotator.interchange import eaf_export
 from annotator.models import AnnotationProject
 from core_model.atomic import atomic_files_in
+from core_model.formats import BEAT_LABEL_FPS
 
 
 class Command(BaseCommand):
@@ -17,7 +18,7 @@ class Command(BaseCommand):
     def add_arguments(self, parser) -> None:
         parser.add_argument("slug")
         parser.add_argument("out_dir", type=Path)
-        parser.add_argument("--fps", type=float, default=15.0)
+        parser.add_argument("--fps", type=float, default=BEAT_LABEL_FPS)
 
     def handle(self, *args, slug: str, out_dir: Path, fps: float, **options) -> None:
         project = AnnotationProject.objects.filter(slug=slug).first()

@@ -8,6 +8,7 @@ from django.core.management.base import BaseCommand, CommandError
 
 from annotator.label_export import ExportError, labels_export
 from annotator.models import AnnotationProject
+from core_model.formats import BEAT_LABEL_FPS
 
 
 class Command(BaseCommand):
@@ -20,7 +21,7 @@ class Command(BaseCommand):
     def add_arguments(self, parser) -> None:
         parser.add_argument("slugs", nargs="+", metavar="SLUG")
         parser.add_argument("out_dir", type=Path, metavar="OUTDIR")
-        parser.add_argument("--fps", type=float, default=15.0)
+        parser.add_argument("--fps", type=float, default=BEAT_LABEL_FPS)
         parser.add_argument("--mode", choices=["product", "segment", "keyword"], default="product")
         parser.add_argument(
             "--with-media",
