@@ -2,30 +2,10 @@
 // with BEAT's labels, flag, keywords picked by clicking the transcript's words near the
 // segment; emotion: one of the classes), the list of segments, and Submit.
 
+import { button, h } from "../dom.js";
 import { formatTime } from "../timeline/viewport.js";
 
 export const KEYWORD_CONTEXT_S = 2;
-
-function h(tag, attrs = {}, ...children) {
-  const node = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v == null || v === false) continue;
-    if (k === "className") node.className = v;
-    else if (k === "dataset") Object.assign(node.dataset, v);
-    else if (k.startsWith("on")) node.addEventListener(k.slice(2), v);
-    else if (v === true) node.setAttribute(k, "");
-    else node.setAttribute(k, v);
-  }
-  for (const c of children.flat()) if (c != null) node.append(c);
-  return node;
-}
-
-/** Buttons that do not take the keyboard focus, so the tool's keys keep working after a click. */
-function button(label, attrs = {}) {
-  const b = h("button", { type: "button", ...attrs }, label);
-  b.addEventListener("mousedown", (e) => e.preventDefault());
-  return b;
-}
 
 export class Panel {
   constructor({ container, state, labels, kind, words, project, readOnly, edit, seek, onSubmit, onFill }) {

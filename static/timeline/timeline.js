@@ -7,17 +7,11 @@
 
 import WaveSurfer from "wavesurfer.js";
 
+import { h } from "../dom.js";
 import { Viewport, firstEndingAfter, formatTime, tickStep } from "./viewport.js";
 
 const EDGE_HIT_PX = 6;
 const HEIGHTS = { ruler: 18, wave: 64, words: 30, segments: 44 };
-
-function el(tag, className, parent) {
-  const node = document.createElement(tag);
-  if (className) node.className = className;
-  if (parent) parent.append(node);
-  return node;
-}
 
 function interleave(pairs) {
   const out = new Float32Array(pairs.length * 2);
@@ -75,14 +69,14 @@ export class Timeline {
   // --- DOM ---------------------------------------------------------------------------------
 
   _build() {
-    const root = el("div", "tl", this.container);
+    const root = this.container.appendChild(h("div", { className: "tl" }));
     this.root = root;
-    const body = el("div", "tl-body", root);
+    const body = root.appendChild(h("div", { className: "tl-body" }));
     this.body = body;
-    this.rulerCanvas = el("canvas", "tl-ruler", body);
-    this.waveBox = el("div", "tl-wave", body);
-    this.wordsCanvas = el("canvas", "tl-words", body);
-    this.segCanvas = el("canvas", "tl-segments", body);
+    this.rulerCanvas = body.appendChild(h("canvas", { className: "tl-ruler" }));
+    this.waveBox = body.appendChild(h("div", { className: "tl-wave" }));
+    this.wordsCanvas = body.appendChild(h("canvas", { className: "tl-words" }));
+    this.segCanvas = body.appendChild(h("canvas", { className: "tl-segments" }));
     this.segCanvas.setAttribute("aria-label", "segments");
     for (const [canvas, h] of [
       [this.rulerCanvas, HEIGHTS.ruler],
@@ -97,13 +91,13 @@ export class Timeline {
       ["words", HEIGHTS.ruler + HEIGHTS.wave],
       [this.kind === "emotion" ? "emotion" : "gestures", HEIGHTS.ruler + HEIGHTS.wave + HEIGHTS.words],
     ]) {
-      const tag = el("span", "tl-tier-label", body);
+      const tag = body.appendChild(h("span", { className: "tl-tier-label" }));
       tag.textContent = label;
       tag.style.top = `${top + 1}px`;
     }
-    this.cursor = el("div", "tl-cursor", body);
-    this.scrollbar = el("div", "tl-scroll", root);
-    this.scrollInner = el("div", "tl-scroll-inner", this.scrollbar);
+    this.cursor = body.appendChild(h("div", { className: "tl-cursor" }));
+    this.scrollbar = root.appendChild(h("div", { className: "tl-scroll" }));
+    this.scrollInner = this.scrollbar.appendChild(h("div", { className: "tl-scroll-inner" }));
 
     this.scrollbar.addEventListener("scroll", () => {
       if (this._settingScroll) return;
