@@ -56,10 +56,13 @@ lint: test-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/lint-imports
+	npm run --silent lint:js
+	npm run --silent types:js
 
 format: test-deps
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
+	npm run --silent format:js
 
 clean:
 	rm -rf $(VENV) node_modules var/static

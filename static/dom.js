@@ -21,7 +21,8 @@ export function h(tag, attrs = {}, ...children) {
     if (v == null || v === false) continue;
     if (k === "className") node.className = String(v);
     else if (k === "dataset") Object.assign(node.dataset, v);
-    else if (k.startsWith("on") && typeof v === "function") node.addEventListener(k.slice(2), /** @type {EventListener} */ (v));
+    else if (k.startsWith("on") && typeof v === "function")
+      node.addEventListener(k.slice(2), /** @type {EventListener} */ (v));
     else if (v === true) node.setAttribute(k, "");
     else node.setAttribute(k, String(v));
   }

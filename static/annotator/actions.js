@@ -1,3 +1,4 @@
+// @ts-check
 // What the tool's keys do: every action the key map names, acting on the audio clock, the
 // annotation state and the views. Read-only checks are the key map's (installKeys).
 

@@ -1,8 +1,12 @@
+// @ts-check
 // Fetch wrapper for the annotation API (.spec/annotation_api.md): session cookies, the CSRF
 // header on unsafe methods, and ONE error type built from the server's error envelope
 // {"error": {"code", "message", "details"}}. Network failures become ApiError with status 0.
 
 export class ApiError extends Error {
+  /**
+   * @param {{ status?: number, code?: string, message?: string, details?: any, retryAfterMs?: number | null }} [fields]
+   */
   constructor({ status = 0, code = "network", message = "", details = {}, retryAfterMs = null } = {}) {
     super(message || code);
     this.name = "ApiError";
@@ -44,12 +48,20 @@ function cookie(name) {
 }
 
 export class Api {
+  /**
+   * @param {{ base?: string, csrfToken?: string, fetchImpl?: typeof fetch | null }} [options]
+   */
   constructor({ base = "/api/", csrfToken = "", fetchImpl = null } = {}) {
     this.base = base.endsWith("/") ? base : `${base}/`;
     this.csrfToken = csrfToken;
-    this.fetch = fetchImpl ?? ((...args) => globalThis.fetch(...args));
+    this.fetch = fetchImpl ?? ((input, init) => globalThis.fetch(input, init));
   }
 
+  /**
+   * @param {string} method
+   * @param {string} path
+   * @param {{ body?: any, query?: Record<string, any> }} [options]
+   */
   async request(method, path, { body, query } = {}) {
     let url = this.base + path.replace(/^\//, "");
     if (query) {

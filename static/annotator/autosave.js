@@ -1,3 +1,4 @@
+// @ts-check
 // The autosave queue. Every rater change marks its segment dirty; `delayMs` (1 s) after the
 // queue PUTs or DELETEs it with the version the edit was based on (base_version), one request
 // at a time. Nothing is dropped:
@@ -105,9 +106,7 @@ export class Autosave extends EventTarget {
       const local = entry.local ? normalise(entry.local) : null;
       if (sameContent(local, server)) continue; // it reached the server before the page went
       const baseVersion = entry.base_version ?? 0;
-      const unchanged = server
-        ? this.versions.get(id) === baseVersion
-        : baseVersion === 0; // never created on the server
+      const unchanged = server ? this.versions.get(id) === baseVersion : baseVersion === 0; // never created on the server
       if (unchanged) {
         if (!this.versions.has(id)) this.versions.set(id, 0);
         this.state.adopt(id, local, "restore");
@@ -227,9 +226,7 @@ export class Autosave extends EventTarget {
       } catch (caught) {
         this.inflight = null;
         const error =
-          caught instanceof ApiError
-            ? caught
-            : new ApiError({ status: 0, code: "network", message: String(caught) });
+          caught instanceof ApiError ? caught : new ApiError({ status: 0, code: "network", message: String(caught) });
         this.lastError = error;
         if (error.retryable) {
           this.dirty.add(id);

@@ -1,3 +1,4 @@
+// @ts-check
 // The autosave queue on screen: the save indicator, the conflict boxes (re-apply mine / keep
 // the saved version) and the messages for rejected, fatal and storage errors.
 

@@ -1,3 +1,4 @@
+// @ts-check
 // The heartbeat: renews the rater's lease on the take every minute and reports the seconds of
 // active work since the last beat (the page visible and playing, or input in the last 30 s).
 

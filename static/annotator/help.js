@@ -1,3 +1,4 @@
+// @ts-check
 // The keyboard help overlay, rendered from the key map.
 
 import { button, h } from "../dom.js";
@@ -9,9 +10,10 @@ import { renderHelp } from "./keys.js";
  */
 export function createHelp({ overlay, opener, keymap, readOnly }) {
   /** @param {boolean} [show] */
-  function toggle(show = overlay.hidden) {
+  function toggle(show = !isOpen()) {
     overlay.hidden = !show;
   }
+  const isOpen = () => !overlay.hidden;
   const close = button("Close", { className: "help-close", onclick: () => toggle(false) });
   const head = h(
     "div",
@@ -30,5 +32,5 @@ export function createHelp({ overlay, opener, keymap, readOnly }) {
   renderHelp(body, keymap, { readOnly });
   overlay.append(head, note, body);
   opener.addEventListener("click", () => toggle());
-  return { toggle, isOpen: () => !overlay.hidden };
+  return { toggle, isOpen };
 }

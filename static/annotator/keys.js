@@ -1,3 +1,4 @@
+// @ts-check
 // The key map: one list of bindings that drives BOTH the keyboard handler and the help
 // overlay, so the overlay lists every key by construction. Pure data + matching functions
 // (node --test checks that every listed key reaches its action and none is bound twice);
@@ -12,13 +13,29 @@
 const SEMANTIC = ["semantic"];
 const EMOTION = ["emotion"];
 
+/**
+ * @typedef {{ action: string, arg?: any, keys: string[], group: string, kinds?: string[], edit?: boolean, description: string }} Binding
+ */
+
+/**
+ * Return the tool's key bindings for a project kind, named from the labels when given.
+ * @param {{ kind?: string, labels?: import("./labels.js").Labels | null }} [options]
+ * @returns {Binding[]}
+ */
 export function buildKeymap({ kind = "semantic", labels = null } = {}) {
   const emotionName = (id) => labels?.emotionName(id) ?? String(id);
   const levelName = (level) => labels?.levels.find((l) => l.level === level)?.label ?? level;
+  /** @type {Binding[]} */
   const bindings = [
     // Playback
     { action: "playPause", keys: ["Space"], group: "Playback", description: "Play / pause" },
-    { action: "stepFrame", arg: -1, keys: ["ArrowLeft"], group: "Playback", description: "Back one frame (the take's fps)" },
+    {
+      action: "stepFrame",
+      arg: -1,
+      keys: ["ArrowLeft"],
+      group: "Playback",
+      description: "Back one frame (the take's fps)",
+    },
     { action: "stepFrame", arg: 1, keys: ["ArrowRight"], group: "Playback", description: "Forward one frame" },
     { action: "stepSeconds", arg: -1, keys: ["Shift+ArrowLeft"], group: "Playback", description: "Back 1 s" },
     { action: "stepSeconds", arg: 1, keys: ["Shift+ArrowRight"], group: "Playback", description: "Forward 1 s" },
@@ -27,36 +44,199 @@ export function buildKeymap({ kind = "semantic", labels = null } = {}) {
     { action: "speed", arg: -0.1, keys: ["["], group: "Playback", description: "Slower (−0.1×, down to 0.1×)" },
     { action: "speed", arg: 0.1, keys: ["]"], group: "Playback", description: "Faster (+0.1×, up to 2×)" },
     { action: "speedReset", keys: ["\\"], group: "Playback", description: "Normal speed (1×)" },
-    { action: "playSegment", keys: ["s"], group: "Playback", description: "Play the selected segment (stops at its end)" },
+    {
+      action: "playSegment",
+      keys: ["s"],
+      group: "Playback",
+      description: "Play the selected segment (stops at its end)",
+    },
     // Segments
-    { action: "markStart", keys: ["a"], group: "Segments", edit: true, description: "Mark a start at the playhead (works while playing)" },
-    { action: "markEnd", keys: ["Shift+A"], group: "Segments", edit: true, description: "Mark the end: make the segment from the marked start to the playhead (no start marked: move the selected segment's end here)" },
-    { action: "markToggle", keys: ["Enter"], group: "Segments", edit: true, description: "Segmentation mode: 1st press marks a start, 2nd press makes the segment" },
-    { action: "cancel", keys: ["Escape"], group: "Segments", description: "Cancel the marked start / deselect / close this help" },
-    { action: "nextSegment", keys: ["n", "Alt+ArrowRight"], group: "Segments", description: "Select the next segment (and go to its start)" },
-    { action: "prevSegment", keys: ["p", "Alt+ArrowLeft"], group: "Segments", description: "Select the previous segment" },
-    { action: "toggleEdge", keys: ["Tab", "Shift+Tab", "e"], group: "Segments", description: "Switch the selected edge (start ↔ end)" },
-    { action: "nudge", arg: -1, keys: [","], group: "Segments", edit: true, description: "Move the selected edge back one frame" },
-    { action: "nudge", arg: 1, keys: ["."], group: "Segments", edit: true, description: "Move the selected edge forward one frame" },
-    { action: "nudge", arg: -10, keys: ["<"], group: "Segments", edit: true, description: "Move the selected edge back 10 frames" },
-    { action: "nudge", arg: 10, keys: [">"], group: "Segments", edit: true, description: "Move the selected edge forward 10 frames" },
-    { action: "deleteSegment", keys: ["Delete", "Backspace"], group: "Segments", edit: true, description: "Delete the selected segment" },
+    {
+      action: "markStart",
+      keys: ["a"],
+      group: "Segments",
+      edit: true,
+      description: "Mark a start at the playhead (works while playing)",
+    },
+    {
+      action: "markEnd",
+      keys: ["Shift+A"],
+      group: "Segments",
+      edit: true,
+      description:
+        "Mark the end: make the segment from the marked start to the playhead (no start marked: move the selected segment's end here)",
+    },
+    {
+      action: "markToggle",
+      keys: ["Enter"],
+      group: "Segments",
+      edit: true,
+      description: "Segmentation mode: 1st press marks a start, 2nd press makes the segment",
+    },
+    {
+      action: "cancel",
+      keys: ["Escape"],
+      group: "Segments",
+      description: "Cancel the marked start / deselect / close this help",
+    },
+    {
+      action: "nextSegment",
+      keys: ["n", "Alt+ArrowRight"],
+      group: "Segments",
+      description: "Select the next segment (and go to its start)",
+    },
+    {
+      action: "prevSegment",
+      keys: ["p", "Alt+ArrowLeft"],
+      group: "Segments",
+      description: "Select the previous segment",
+    },
+    {
+      action: "toggleEdge",
+      keys: ["Tab", "Shift+Tab", "e"],
+      group: "Segments",
+      description: "Switch the selected edge (start ↔ end)",
+    },
+    {
+      action: "nudge",
+      arg: -1,
+      keys: [","],
+      group: "Segments",
+      edit: true,
+      description: "Move the selected edge back one frame",
+    },
+    {
+      action: "nudge",
+      arg: 1,
+      keys: ["."],
+      group: "Segments",
+      edit: true,
+      description: "Move the selected edge forward one frame",
+    },
+    {
+      action: "nudge",
+      arg: -10,
+      keys: ["<"],
+      group: "Segments",
+      edit: true,
+      description: "Move the selected edge back 10 frames",
+    },
+    {
+      action: "nudge",
+      arg: 10,
+      keys: [">"],
+      group: "Segments",
+      edit: true,
+      description: "Move the selected edge forward 10 frames",
+    },
+    {
+      action: "deleteSegment",
+      keys: ["Delete", "Backspace"],
+      group: "Segments",
+      edit: true,
+      description: "Delete the selected segment",
+    },
     { action: "undo", keys: ["Ctrl+Z"], group: "Segments", edit: true, description: "Undo" },
     { action: "redo", keys: ["Ctrl+Shift+Z", "Ctrl+Y"], group: "Segments", edit: true, description: "Redo" },
   ];
   if (kind === "semantic") {
     bindings.push(
-      { action: "toggleRelated", keys: ["r"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Semantically related: yes ↔ no" },
-      { action: "setType", arg: "none", keys: ["0"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: `No gesture (${levelName(0)})` },
-      { action: "setType", arg: "beat", keys: ["b"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: `Beat (${levelName(1)})` },
-      { action: "setType", arg: "deictic", keys: ["d"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Deictic (keeps the intensity; low if none)" },
-      { action: "setType", arg: "iconic", keys: ["i"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Iconic" },
-      { action: "setType", arg: "metaphoric", keys: ["m"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Metaphoric" },
-      { action: "setIntensity", arg: "low", keys: ["1"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Intensity low (deictic/iconic/metaphoric)" },
-      { action: "setIntensity", arg: "mid", keys: ["2"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Intensity mid" },
-      { action: "setIntensity", arg: "high", keys: ["3"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Intensity high (m then 3 = level 10)" },
-      { action: "cycleFlag", keys: ["f"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Flag: none → habit → need_cut → none" },
-      { action: "toggleKeywordHere", keys: ["k"], group: "Semantic labels", kinds: SEMANTIC, edit: true, description: "Toggle the word under the playhead as a keyword of the selected segment" },
+      {
+        action: "toggleRelated",
+        keys: ["r"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Semantically related: yes ↔ no",
+      },
+      {
+        action: "setType",
+        arg: "none",
+        keys: ["0"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: `No gesture (${levelName(0)})`,
+      },
+      {
+        action: "setType",
+        arg: "beat",
+        keys: ["b"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: `Beat (${levelName(1)})`,
+      },
+      {
+        action: "setType",
+        arg: "deictic",
+        keys: ["d"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Deictic (keeps the intensity; low if none)",
+      },
+      {
+        action: "setType",
+        arg: "iconic",
+        keys: ["i"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Iconic",
+      },
+      {
+        action: "setType",
+        arg: "metaphoric",
+        keys: ["m"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Metaphoric",
+      },
+      {
+        action: "setIntensity",
+        arg: "low",
+        keys: ["1"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Intensity low (deictic/iconic/metaphoric)",
+      },
+      {
+        action: "setIntensity",
+        arg: "mid",
+        keys: ["2"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Intensity mid",
+      },
+      {
+        action: "setIntensity",
+        arg: "high",
+        keys: ["3"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Intensity high (m then 3 = level 10)",
+      },
+      {
+        action: "cycleFlag",
+        keys: ["f"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Flag: none → habit → need_cut → none",
+      },
+      {
+        action: "toggleKeywordHere",
+        keys: ["k"],
+        group: "Semantic labels",
+        kinds: SEMANTIC,
+        edit: true,
+        description: "Toggle the word under the playhead as a keyword of the selected segment",
+      },
     );
   } else {
     for (const { id } of labels?.emotions ?? []) {
@@ -80,8 +260,20 @@ export function buildKeymap({ kind = "semantic", labels = null } = {}) {
     });
   }
   bindings.push(
-    { action: "zoom", arg: 1, keys: ["+", "="], group: "View", description: "Zoom the timeline in (down to ~2 s; also the mouse wheel)" },
-    { action: "zoom", arg: -1, keys: ["-", "_"], group: "View", description: "Zoom the timeline out (whole take; Shift+wheel scrolls)" },
+    {
+      action: "zoom",
+      arg: 1,
+      keys: ["+", "="],
+      group: "View",
+      description: "Zoom the timeline in (down to ~2 s; also the mouse wheel)",
+    },
+    {
+      action: "zoom",
+      arg: -1,
+      keys: ["-", "_"],
+      group: "View",
+      description: "Zoom the timeline out (whole take; Shift+wheel scrolls)",
+    },
     { action: "zoomFit", keys: ["Shift+W"], group: "View", description: "Show the whole take" },
     { action: "resetView", keys: ["v"], group: "View", description: "Reset the 3D view to the front (drag to orbit)" },
     { action: "help", keys: ["?", "h"], group: "View", description: "Show / hide this help" },
@@ -179,7 +371,7 @@ export function prettyKey(name) {
 // --- DOM ---------------------------------------------------------------------------------------
 
 function isTyping(target) {
-  if (!target || !target.tagName) return false;
+  if (!target?.tagName) return false;
   const tag = target.tagName.toLowerCase();
   if (tag === "textarea" || target.isContentEditable) return true;
   if (tag === "input") {
@@ -192,6 +384,10 @@ function isTyping(target) {
 /**
  * Listen for keys on `target` (the document) and call actions[binding.action](arg, binding).
  * Keys typed into text inputs are left alone, except Escape (blurs the input).
+ * @param {{
+ *   target?: EventTarget, bindings: Binding[], actions: Record<string, (...args: any[]) => unknown>,
+ *   isReadOnly?: () => boolean, onBlocked?: (binding: Binding) => void,
+ * }} options
  */
 export function installKeys({ target = document, bindings, actions, isReadOnly = () => false, onBlocked = () => {} }) {
   const byKey = indexKeymap(bindings);

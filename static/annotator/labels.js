@@ -1,3 +1,4 @@
+// @ts-check
 // Level, flag and emotion vocabularies: helpers around the server's `labels` block
 // (GET /api/assignments/{id} → labels, core_model/formats/labels.py::label_vocabulary), the one
 // definition of BEAT's labels; this module only adds colours and names for display.
@@ -51,9 +52,7 @@ export class Labels {
   /** The level for a gesture type and intensity ("low" | "mid" | "high" | null), or null. */
   levelFor(type, intensity) {
     const graded = this.isGraded(type);
-    const found = this.levels.find(
-      (l) => l.type === type && (graded ? l.intensity === (intensity ?? "low") : true),
-    );
+    const found = this.levels.find((l) => l.type === type && (graded ? l.intensity === (intensity ?? "low") : true));
     return found ? found.level : null;
   }
 

@@ -1,3 +1,4 @@
+// @ts-check
 // The tool page's frame: its stylesheet and the empty regions the other modules fill.
 
 import { button, h } from "../dom.js";
@@ -45,7 +46,23 @@ export function layout(root) {
     "aria-label": "Keyboard shortcuts",
   });
   root.append(bar, alerts, player, panel, timeline, overlay);
-  return { bar, title, time, frame, speed, pending, save, help, alerts, message, conflicts, player, panel, timeline, overlay };
+  return {
+    bar,
+    title,
+    time,
+    frame,
+    speed,
+    pending,
+    save,
+    help,
+    alerts,
+    message,
+    conflicts,
+    player,
+    panel,
+    timeline,
+    overlay,
+  };
 }
 
 /** @typedef {ReturnType<typeof layout>} ToolUi */

@@ -1,3 +1,4 @@
+// @ts-check
 // The animation loop: the audio clock drives the player, the timeline and the time display.
 
 import { formatTime } from "../timeline/viewport.js";

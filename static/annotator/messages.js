@@ -1,3 +1,4 @@
+// @ts-check
 // The tool's message line, and the wrapper that turns a refused edit into a warning there.
 
 import { EditError } from "./state.js";

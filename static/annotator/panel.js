@@ -1,3 +1,4 @@
+// @ts-check
 // The side panel: the selected segment's labels (semantic: related, level as type × intensity
 // with BEAT's labels, flag, keywords picked by clicking the transcript's words near the
 // segment; emotion: one of the classes), the list of segments, and Submit.
@@ -130,10 +131,10 @@ export class Panel {
       "fieldset",
       { className: "seg-related" },
       h("legend", {}, "Semantically related to the speech? ", h("kbd", {}, "r")),
-      ...[
+      .../** @type {[boolean, string][]} */ ([
         [true, "Yes"],
         [false, "No"],
-      ].map(([value, text]) =>
+      ]).map(([value, text]) =>
         button(text, {
           className: "choice",
           "aria-pressed": String(s.related === value),
@@ -147,7 +148,12 @@ export class Panel {
 
     const current = this.labels.level(s.level);
     const grid = h("table", { className: "seg-levels" });
-    const head = h("tr", {}, h("th", {}, ""), ...this.labels.intensities.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))));
+    const head = h(
+      "tr",
+      {},
+      h("th", {}, ""),
+      ...this.labels.intensities.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))),
+    );
     grid.append(head);
     const levelButton = (level, keyHint) => {
       const l = this.labels.level(level);
@@ -196,11 +202,7 @@ export class Panel {
           "p",
           { className: "level-now" },
           "Level: ",
-          h(
-            "strong",
-            { id: "level-now" },
-            current ? `${current.level} · ${current.label}` : "not set",
-          ),
+          h("strong", { id: "level-now" }, current ? `${current.level} · ${current.label}` : "not set"),
           this.intensityHint ? h("span", { className: "hint" }, ` (next type: ${this.intensityHint})`) : null,
         ),
         grid,
@@ -227,9 +229,7 @@ export class Panel {
 
   _keywords(s) {
     const chosen = new Set(s.keywords);
-    const near = this.words.filter(
-      (w) => w.end >= s.start - KEYWORD_CONTEXT_S && w.start <= s.end + KEYWORD_CONTEXT_S,
-    );
+    const near = this.words.filter((w) => w.end >= s.start - KEYWORD_CONTEXT_S && w.start <= s.end + KEYWORD_CONTEXT_S);
     const chips = near.map((w) => {
       const inside = w.end > s.start && w.start < s.end;
       return button(w.text, {
@@ -269,10 +269,19 @@ export class Panel {
     return h(
       "div",
       { className: "seg-keywords" },
-      h("h3", {}, `Keywords (${chosen.size})`, h("span", { className: "hint" }, ` — words within ±${KEYWORD_CONTEXT_S} s; k toggles the word at the playhead`)),
+      h(
+        "h3",
+        {},
+        `Keywords (${chosen.size})`,
+        h("span", { className: "hint" }, ` — words within ±${KEYWORD_CONTEXT_S} s; k toggles the word at the playhead`),
+      ),
       warn,
       unrelatedHigh,
-      h("div", { className: "chips", id: "keyword-chips" }, chips.length ? chips : h("span", { className: "hint" }, "No words near this segment.")),
+      h(
+        "div",
+        { className: "chips", id: "keyword-chips" },
+        chips.length ? chips : h("span", { className: "hint" }, "No words near this segment."),
+      ),
     );
   }
 

@@ -1,3 +1,4 @@
+// @ts-check
 // Playback on the audio clock: seeking (optionally playing up to a time), the speed, and the
 // stop at the end of a played segment that the animation loop applies.
 

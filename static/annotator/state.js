@@ -1,3 +1,4 @@
+// @ts-check
 // The annotation state of one assignment: the rater's segments by uuid, the selection, and an
 // undo/redo history. Pure module (no DOM beyond EventTarget), tested with node --test.
 //
@@ -65,6 +66,9 @@ function newId() {
 export class EditError extends Error {}
 
 export class AnnotationState extends EventTarget {
+  /**
+   * @param {{ kind?: string, duration?: number, allowOverlaps?: boolean, minLength?: number, historyLimit?: number, makeId?: () => string }} [options]
+   */
   constructor({
     kind = "semantic",
     duration,
@@ -223,9 +227,7 @@ export class AnnotationState extends EventTarget {
   }
 
   _emitChange(ids, source) {
-    this.dispatchEvent(
-      Object.assign(new Event("change"), { detail: { ids: [...new Set(ids)], source } }),
-    );
+    this.dispatchEvent(Object.assign(new Event("change"), { detail: { ids: [...new Set(ids)], source } }));
   }
 
   /** Group several edits into one undo step (and one change event). */
@@ -358,9 +360,7 @@ export class AnnotationState extends EventTarget {
     if (nextId === this.selectedId && nextEdge === this.selectedEdge) return;
     this.selectedId = nextId;
     this.selectedEdge = nextEdge;
-    this.dispatchEvent(
-      Object.assign(new Event("select"), { detail: { id: nextId, edge: nextEdge } }),
-    );
+    this.dispatchEvent(Object.assign(new Event("select"), { detail: { id: nextId, edge: nextEdge } }));
   }
 
   toggleEdge() {

@@ -1,3 +1,4 @@
+// @ts-check
 // Submitting the take: confirm, refuse while conflicts or unsent changes remain, then POST and
 // go on to the next take, or list the server's problems in the panel.
 
@@ -26,7 +27,10 @@ export function createSubmit({ api, autosave, panel, assignmentId, nextUrl, read
     }
     const sent = await autosave.flush();
     if (!sent) {
-      panel.showProblems([], `${autosave.pendingCount()} change(s) are not saved yet; try again when the indicator says Saved.`);
+      panel.showProblems(
+        [],
+        `${autosave.pendingCount()} change(s) are not saved yet; try again when the indicator says Saved.`,
+      );
       return;
     }
     try {

@@ -1,3 +1,4 @@
+// @ts-check
 // The annotation tool's entry point: reads #tool-config, loads GET /api/assignments/{id}, builds
 // the player (skeleton or video on the audio clock), the timeline, the side panel, the key map
 // and the autosave queue, then starts the loop that reads audio.currentTime. main() only wires
@@ -42,7 +43,9 @@ async function playerLoad(take, audio, container) {
       motionUrl: take.media.playback_motion,
     });
   } catch (error) {
-    container.append(h("p", { className: "player-error" }, `Motion unavailable: ${/** @type {Error} */ (error).message}`));
+    container.append(
+      h("p", { className: "player-error" }, `Motion unavailable: ${/** @type {Error} */ (error).message}`),
+    );
     return { currentFrame: 0, fps: 30, frameCount: 0, tick: () => 0, resetView() {} };
   }
 }
@@ -79,7 +82,9 @@ async function main() {
   try {
     detail = await api.getAssignment(config.assignment_id);
   } catch (error) {
-    root.replaceChildren(h("p", { className: "error" }, `Could not load the assignment: ${/** @type {Error} */ (error).message}`));
+    root.replaceChildren(
+      h("p", { className: "error" }, `Could not load the assignment: ${/** @type {Error} */ (error).message}`),
+    );
     return;
   }
   const ui = layout(root);
@@ -199,10 +204,23 @@ async function main() {
   });
   const { restored, conflicts } = autosave.start(detail.segments);
   renderConflicts();
-  if (restored) showMessage(`Restored ${restored} unsent change${restored === 1 ? "" : "s"} from this browser; sending them now.`);
-  if (conflicts) showMessage(`${conflicts} change${conflicts === 1 ? "" : "s"} kept in this browser conflict with the server.`, "warn");
+  if (restored)
+    showMessage(`Restored ${restored} unsent change${restored === 1 ? "" : "s"} from this browser; sending them now.`);
+  if (conflicts)
+    showMessage(
+      `${conflicts} change${conflicts === 1 ? "" : "s"} kept in this browser conflict with the server.`,
+      "warn",
+    );
   installPageGuards(autosave, readOnly);
-  submit = createSubmit({ api, autosave, panel, assignmentId: detail.id, nextUrl: config.next_url, readOnly, showMessage });
+  submit = createSubmit({
+    api,
+    autosave,
+    panel,
+    assignmentId: detail.id,
+    nextUrl: config.next_url,
+    readOnly,
+    showMessage,
+  });
   startHeartbeat({ api, audio, assignmentId: detail.id, readOnly, showMessage });
 
   // --- the loop: the audio clock drives everything -----------------------------------------

@@ -1,3 +1,4 @@
+// @ts-check
 // The audio element that is the tool's clock.
 //
 // Chromium can only seek a media element freely when the server answers byte-range requests
@@ -5,6 +6,10 @@
 // element can stream the URL itself; a plain 200 means we read that same response as a Blob
 // and play it from an object URL, which always seeks (a 10-minute 16 kHz WAV is ~19 MB).
 
+/**
+ * @param {string} url
+ * @param {{ signal?: AbortSignal }} [options]
+ */
 export async function mediaSource(url, { signal } = {}) {
   const response = await fetch(url, {
     credentials: "same-origin",

@@ -1,3 +1,4 @@
+// @ts-check
 // The motion view, driven by the AUDIO CLOCK: every animation frame reads clock.currentTime
 // and shows playback frame round(t · fps), so pose and sound stay within one frame.
 //
@@ -22,7 +23,7 @@ export class SkeletonPlayer {
    * @param {object} o
    * @param {HTMLElement} o.container where the canvas goes
    * @param {HTMLMediaElement} o.clock the audio element whose currentTime is the clock
-   * @param {object} o.skeleton playback_skeleton JSON
+   * @param {any} o.skeleton playback_skeleton JSON
    * @param {Float32Array} o.positions frames × joints × 3
    */
   constructor({ container, clock, skeleton, positions }) {
@@ -32,10 +33,7 @@ export class SkeletonPlayer {
     this.fps = skeleton.fps || 30;
     this.jointCount = skeleton.joint_names?.length ?? skeleton.parents.length;
     const stride = this.jointCount * 3;
-    this.frameCount = Math.min(
-      skeleton.frame_count ?? Infinity,
-      Math.floor(positions.length / stride),
-    );
+    this.frameCount = Math.min(skeleton.frame_count ?? Infinity, Math.floor(positions.length / stride));
     this.positions = positions;
     this.bones = skeleton.bones?.length
       ? skeleton.bones
@@ -69,11 +67,7 @@ export class SkeletonPlayer {
     const scene = new THREE.Scene();
     this.scene = scene;
     const { min, max } = this.skeleton.bounds ?? { min: [-50, 0, -50], max: [50, 180, 50] };
-    this.center = new THREE.Vector3(
-      (min[0] + max[0]) / 2,
-      (min[1] + max[1]) / 2,
-      (min[2] + max[2]) / 2,
-    );
+    this.center = new THREE.Vector3((min[0] + max[0]) / 2, (min[1] + max[1]) / 2, (min[2] + max[2]) / 2);
     const size = new THREE.Vector3(max[0] - min[0], max[1] - min[1], max[2] - min[2]);
     this.size = size;
     const radius = Math.max(size.x, size.y, size.z, 1);
@@ -85,20 +79,13 @@ export class SkeletonPlayer {
     this.boneAttr = new THREE.BufferAttribute(bonePositions, 3);
     this.boneAttr.setUsage(THREE.DynamicDrawUsage);
     geometry.setAttribute("position", this.boneAttr);
-    const lines = new THREE.LineSegments(
-      geometry,
-      new THREE.LineBasicMaterial({ color: 0x1d2330 }),
-    );
+    const lines = new THREE.LineSegments(geometry, new THREE.LineBasicMaterial({ color: 0x1d2330 }));
     lines.frustumCulled = false;
     scene.add(lines);
 
     // Joints: instanced spheres whose matrices' translations are rewritten in place.
     const sphere = new THREE.SphereGeometry(radius * 0.008, 8, 6);
-    const joints = new THREE.InstancedMesh(
-      sphere,
-      new THREE.MeshBasicMaterial({ color: 0x2463eb }),
-      this.jointCount,
-    );
+    const joints = new THREE.InstancedMesh(sphere, new THREE.MeshBasicMaterial({ color: 0x2463eb }), this.jointCount);
     joints.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
     joints.frustumCulled = false;
     const identity = new THREE.Matrix4();
@@ -246,6 +233,10 @@ export class VideoPlayer {
   }
 }
 
+/**
+ * Return a SkeletonPlayer for the take's playback skeleton and motion.
+ * @param {{ container: HTMLElement, clock: HTMLMediaElement, skeletonUrl: string, motionUrl: string, signal?: AbortSignal }} options
+ */
 export async function loadSkeletonPlayer({ container, clock, skeletonUrl, motionUrl, signal }) {
   const [skeleton, buffer] = await Promise.all([
     fetch(skeletonUrl, { credentials: "same-origin", signal }).then((r) => {

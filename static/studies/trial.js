@@ -1,3 +1,4 @@
+// @ts-check
 // A participant's trial page (and the staff preview): the clip in the skeleton player (or a
 // video) on the audio clock, played from the start only; when it has played to the end the
 // page tells the server (POST played_url with the seconds actually played, from the audio
@@ -41,7 +42,7 @@ async function reportPlayed(config, seconds) {
       }
       const answer = await response.json().catch(() => ({}));
       return { ok: false, message: answer.error?.message || `HTTP ${response.status}` };
-    } catch (error) {
+    } catch {
       if (attempt >= RETRIES) return { ok: false, message: "no connection; please play it again" };
       await sleep(500 * 2 ** attempt);
     }
@@ -52,11 +53,12 @@ async function main() {
   const config = JSON.parse(document.getElementById("trial-config").textContent);
   const root = document.getElementById("trial");
   const stage = document.getElementById("stage");
-  const play = document.getElementById("play");
+  const play = /** @type {HTMLButtonElement} */ (document.getElementById("play"));
   const status = document.getElementById("play-status");
-  const ratings = document.getElementById("ratings");
+  const ratings = /** @type {HTMLFieldSetElement | null} */ (document.getElementById("ratings"));
+  /** @type {{ config: any, played: boolean, reports: number, [key: string]: any }} */
   const state = { config, played: Boolean(config.played), reports: 0 };
-  window.gesturelabTrial = state;
+  /** @type {any} */ (window).gesturelabTrial = state;
 
   const unlock = () => {
     state.played = true;

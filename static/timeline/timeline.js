@@ -1,3 +1,4 @@
+// @ts-check
 // The timeline: time ruler, waveform (wavesurfer.js on the precomputed peaks, with the audio
 // element as its media so the file is never decoded), the word tier and the rater's segment
 // row, one time cursor over all of them. Click to seek; wheel or +/- to zoom from the whole take
@@ -23,6 +24,14 @@ function interleave(pairs) {
 }
 
 export class Timeline {
+  /**
+   * @param {{
+   *   container: HTMLElement, media: HTMLMediaElement, duration: number, peaks: any, words: any[],
+   *   state: import("../annotator/state.js").AnnotationState, labels: import("../annotator/labels.js").Labels,
+   *   kind: string, readOnly?: boolean, frameSeconds?: number, needsKeywords?: (segment: any) => boolean,
+   *   onSeek?: (t: number) => void, onMessage?: (text: string, level?: "info" | "warn" | "error") => void,
+   * }} options
+   */
   constructor({
     container,
     media,
@@ -78,19 +87,23 @@ export class Timeline {
     this.wordsCanvas = body.appendChild(h("canvas", { className: "tl-words" }));
     this.segCanvas = body.appendChild(h("canvas", { className: "tl-segments" }));
     this.segCanvas.setAttribute("aria-label", "segments");
-    for (const [canvas, h] of [
+    /** @type {[HTMLCanvasElement, number][]} */
+    const canvases = [
       [this.rulerCanvas, HEIGHTS.ruler],
       [this.wordsCanvas, HEIGHTS.words],
       [this.segCanvas, HEIGHTS.segments],
-    ]) {
-      canvas.style.height = `${h}px`;
+    ];
+    for (const [canvas, height] of canvases) {
+      canvas.style.height = `${height}px`;
     }
     this.waveBox.style.height = `${HEIGHTS.wave}px`;
-    for (const [label, top] of [
+    /** @type {[string, number][]} */
+    const tiers = [
       ["audio", HEIGHTS.ruler],
       ["words", HEIGHTS.ruler + HEIGHTS.wave],
       [this.kind === "emotion" ? "emotion" : "gestures", HEIGHTS.ruler + HEIGHTS.wave + HEIGHTS.words],
-    ]) {
+    ];
+    for (const [label, top] of tiers) {
       const tag = body.appendChild(h("span", { className: "tl-tier-label" }));
       tag.textContent = label;
       tag.style.top = `${top + 1}px`;
@@ -311,9 +324,7 @@ export class Timeline {
   }
 
   _segmentColour(s) {
-    return this.kind === "emotion"
-      ? this.labels.emotionColour(s.emotion)
-      : this.labels.levelColour(s.level);
+    return this.kind === "emotion" ? this.labels.emotionColour(s.emotion) : this.labels.levelColour(s.level);
   }
 
   _drawSegments() {
@@ -463,11 +474,11 @@ export class Timeline {
     }
     this.segCanvas.setPointerCapture(e.pointerId);
     const move = (ev) => this._onDragMove(ev);
-    const up = (ev) => {
+    const up = () => {
       this.segCanvas.removeEventListener("pointermove", move);
       this.segCanvas.removeEventListener("pointerup", up);
       this.segCanvas.removeEventListener("pointercancel", up);
-      this._onDragEnd(ev);
+      this._onDragEnd();
     };
     this.segCanvas.addEventListener("pointermove", move);
     this.segCanvas.addEventListener("pointerup", up);

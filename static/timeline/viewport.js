@@ -1,3 +1,4 @@
+// @ts-check
 // The timeline's window on the take: pixels per second and a horizontal scroll (integer px).
 // Zoom runs from the whole take in the width down to `minVisible` seconds (about 2 s).
 // Pure module: tested with node --test.
