@@ -38,6 +38,7 @@ export class ApiError extends Error {
   }
 }
 
+/** @param {string} name */
 function cookie(name) {
   if (typeof document === "undefined") return null;
   for (const part of document.cookie.split(";")) {
@@ -69,6 +70,7 @@ export class Api {
       for (const [k, v] of Object.entries(query)) if (v != null) params.set(k, String(v));
       url += `?${params}`;
     }
+    /** @type {Record<string, string>} */
     const headers = { Accept: "application/json" };
     if (body !== undefined) headers["Content-Type"] = "application/json";
     if (!["GET", "HEAD", "OPTIONS"].includes(method)) {
@@ -109,24 +111,40 @@ export class Api {
     return data;
   }
 
+  /** @param {number} id */
   getAssignment(id) {
     return this.request("GET", `assignments/${id}`);
   }
 
+  /**
+   * @param {number} assignmentId
+   * @param {string} segmentId
+   * @param {object} body
+   */
   putSegment(assignmentId, segmentId, body) {
     return this.request("PUT", `assignments/${assignmentId}/segments/${segmentId}`, { body });
   }
 
+  /**
+   * @param {number} assignmentId
+   * @param {string} segmentId
+   * @param {number} baseVersion
+   */
   deleteSegment(assignmentId, segmentId, baseVersion) {
     return this.request("DELETE", `assignments/${assignmentId}/segments/${segmentId}`, {
       query: { base_version: baseVersion },
     });
   }
 
+  /** @param {number} assignmentId */
   submit(assignmentId) {
     return this.request("POST", `assignments/${assignmentId}/submit`, { body: {} });
   }
 
+  /**
+   * @param {number} assignmentId
+   * @param {number} activeSeconds
+   */
   heartbeat(assignmentId, activeSeconds) {
     return this.request("POST", `assignments/${assignmentId}/heartbeat`, {
       body: { active_seconds: activeSeconds },

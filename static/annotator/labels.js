@@ -23,8 +23,23 @@ const EMOTION_COLOURS = [
 ];
 export const UNSET_COLOUR = "#d0d5dd";
 
+/**
+ * The API's labels block (core_model/formats/labels.py::label_vocabulary).
+ * @typedef {{ level: number, label?: string, type?: string, intensity?: string | null }} LevelIn
+ * @typedef {{
+ *   levels?: LevelIn[], types?: string[], graded_types?: string[], intensities?: string[],
+ *   flags?: string[], emotions?: { id: number, name: string }[],
+ * }} Vocabulary
+ * @typedef {{ level: number, label: string, type: string, intensity: string | null }} Level
+ */
+
+/** @type {Record<string, string[]>} */
+const SHADES = LEVEL_COLOURS;
+
 export class Labels {
+  /** @param {Vocabulary} [labels] */
   constructor(labels = {}) {
+    /** @type {Level[]} */
     this.levels = (labels.levels ?? []).map((l) => ({
       level: l.level,
       label: l.label ?? String(l.level),
@@ -41,22 +56,35 @@ export class Labels {
     this.neutral = this.emotions.find((e) => e.name === "neutral")?.id ?? this.emotions[0]?.id ?? null;
   }
 
+  /** @param {string | null | undefined} type */
   isGraded(type) {
-    return this.gradedTypes.includes(type);
+    return type != null && this.gradedTypes.includes(type);
   }
 
+  /**
+   * @param {number | null | undefined} level
+   * @returns {Level | null}
+   */
   level(level) {
     return level == null ? null : (this.byLevel.get(level) ?? null);
   }
 
-  /** The level for a gesture type and intensity ("low" | "mid" | "high" | null), or null. */
+  /**
+   * The level for a gesture type and intensity ("low" | "mid" | "high" | null), or null.
+   * @param {string} type
+   * @param {string | null} [intensity]
+   * @returns {number | null}
+   */
   levelFor(type, intensity) {
     const graded = this.isGraded(type);
     const found = this.levels.find((l) => l.type === type && (graded ? l.intensity === (intensity ?? "low") : true));
     return found ? found.level : null;
   }
 
-  /** Short human name: "iconic · mid", "beat", "no gesture". */
+  /**
+   * Short human name: "iconic · mid", "beat", "no gesture".
+   * @param {number | null | undefined} level
+   */
   levelName(level) {
     const l = this.level(level);
     if (!l) return level == null ? "no level" : `level ${level}`;
@@ -64,18 +92,21 @@ export class Labels {
     return l.intensity ? `${l.type} · ${l.intensity}` : l.type;
   }
 
+  /** @param {number | null | undefined} level */
   levelColour(level) {
     const l = this.level(level);
     if (!l) return UNSET_COLOUR;
-    const shades = LEVEL_COLOURS[l.type] ?? LEVEL_COLOURS.none;
+    const shades = SHADES[l.type] ?? SHADES.none;
     const i = l.intensity ? Math.max(0, this.intensities.indexOf(l.intensity)) : 0;
     return shades[Math.min(i, shades.length - 1)];
   }
 
+  /** @param {number | null | undefined} id */
   emotionName(id) {
     return id == null ? "no class" : (this.emotionById.get(id)?.name ?? `class ${id}`);
   }
 
+  /** @param {number | null | undefined} id */
   emotionColour(id) {
     return id == null ? UNSET_COLOUR : (EMOTION_COLOURS[id] ?? UNSET_COLOUR);
   }

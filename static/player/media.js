@@ -25,6 +25,10 @@ export async function mediaSource(url, { signal } = {}) {
   return { src: URL.createObjectURL(blob), streamed: false, blob };
 }
 
+/**
+ * Return the audio element that is the clock, appended to the container when one is given.
+ * @param {{ src: string, container?: HTMLElement | null }} options
+ */
 export function createClock({ src, container = null }) {
   const audio = document.createElement("audio");
   audio.preload = "auto";
@@ -35,7 +39,12 @@ export function createClock({ src, container = null }) {
   return audio;
 }
 
-/** Resolve once the element knows its duration and can seek (or reject on a media error). */
+/**
+ * Resolve once the element knows its duration and can seek (or reject on a media error).
+ * @template {HTMLMediaElement} M
+ * @param {M} media
+ * @returns {Promise<M>}
+ */
 export function whenReady(media) {
   if (media.readyState >= 1) return Promise.resolve(media);
   return new Promise((resolve, reject) => {

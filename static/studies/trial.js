@@ -11,6 +11,7 @@ import { loadSkeletonPlayer, VideoPlayer } from "../player/player.js";
 
 const RETRIES = 4;
 
+/** @param {HTMLMediaElement} media */
 function playedSeconds(media) {
   let total = 0;
   for (let i = 0; i < media.played.length; i += 1) {
@@ -19,10 +20,15 @@ function playedSeconds(media) {
   return total;
 }
 
+/** @param {number} ms */
 function sleep(ms) {
   return new Promise((resolve) => setTimeout(resolve, ms));
 }
 
+/**
+ * @param {{ played_url: string, csrf_token: string }} config
+ * @param {number} seconds
+ */
 async function reportPlayed(config, seconds) {
   const body = new URLSearchParams({ play_seconds: seconds.toFixed(3) });
   for (let attempt = 0; ; attempt += 1) {

@@ -4,6 +4,7 @@
 // Pure module: tested with node --test.
 
 export class Viewport {
+  /** @param {{ duration: number, width?: number, minVisible?: number }} options */
   constructor({ duration, width = 1000, minVisible = 2 }) {
     this.duration = Math.max(duration, 0.001);
     this.minVisible = minVisible;
@@ -45,14 +46,17 @@ export class Viewport {
     return this.pps <= this.minPps * 1.0001;
   }
 
+  /** @param {number} t */
   x(t) {
     return t * this.pps - this.scroll;
   }
 
+  /** @param {number} x */
   time(x) {
     return Math.min(this.duration, Math.max(0, (x + this.scroll) / this.pps));
   }
 
+  /** @param {number} width */
   setWidth(width) {
     const anchor = this.start;
     const wasFitted = this.fitted;
@@ -61,12 +65,17 @@ export class Viewport {
     this.scrollTo(anchor * this.pps);
   }
 
+  /** @param {number} px */
   scrollTo(px) {
     this.scroll = Math.round(Math.min(this.maxScroll, Math.max(0, px)));
     return this.scroll;
   }
 
-  /** Zoom by `factor` keeping the time under `anchorX` (px from the left) in place. */
+  /**
+   * Zoom by `factor` keeping the time under `anchorX` (px from the left) in place.
+   * @param {number} factor
+   * @param {number} [anchorX]
+   */
   zoomBy(factor, anchorX = this.width / 2) {
     const t = (anchorX + this.scroll) / this.pps;
     const pps = Math.min(this.maxPps, Math.max(this.minPps, this.pps * factor));
@@ -84,6 +93,8 @@ export class Viewport {
   /**
    * Keep time t in view. While playing, page forward when t passes 90 % of the width (t goes
    * to 10 %); otherwise centre t when it is out of view. Returns true when the view moved.
+   * @param {number} t
+   * @param {boolean} playing
    */
   follow(t, playing) {
     const x = this.x(t);
@@ -97,7 +108,11 @@ export class Viewport {
   }
 }
 
-/** Index of the first item whose end ≥ t in a list sorted by start with non-overlapping items. */
+/**
+ * Index of the first item whose end ≥ t in a list sorted by start with non-overlapping items.
+ * @param {{ end: number }[]} items
+ * @param {number} t
+ */
 export function firstEndingAfter(items, t) {
   let lo = 0;
   let hi = items.length;
@@ -109,12 +124,21 @@ export function firstEndingAfter(items, t) {
   return lo;
 }
 
-/** A "nice" tick step (s) so that labels are at least `minPx` apart at `pps`. */
+/**
+ * A "nice" tick step (s) so that labels are at least `minPx` apart at `pps`.
+ * @param {number} pps
+ * @param {number} [minPx]
+ */
 export function tickStep(pps, minPx = 70) {
   const steps = [0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 30, 60, 120, 300, 600];
   return steps.find((s) => s * pps >= minPx) ?? 600;
 }
 
+/**
+ * Return t seconds as m:ss.sss (`digits` decimals).
+ * @param {number} t
+ * @param {number} [digits]
+ */
 export function formatTime(t, digits = 3) {
   const sign = t < 0 ? "-" : "";
   const a = Math.abs(t);
