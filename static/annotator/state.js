@@ -12,14 +12,31 @@
 // version adopted from the server), "restore" (unsent edits found in local storage; sent
 // again) or "load"; "select" {id, edge}.
 
+/**
+ * A segment's content as the state keeps it (normalised and frozen).
+ * @typedef {Readonly<{
+ *   id: string, start: number, end: number, related: boolean | null, level: number | null,
+ *   flag: string, keywords: readonly number[], emotion: number | null,
+ * }>} Segment
+ * @typedef {"start" | "end"} Edge
+ */
+
 export const HISTORY_LIMIT = 200;
 const FIELDS = ["start", "end", "related", "level", "flag", "keywords", "emotion"];
 
+/**
+ * Return t rounded to the millisecond.
+ * @param {number} t
+ */
 export function roundMs(t) {
   return Math.round(t * 1000) / 1000;
 }
 
-/** A normalised, frozen copy of a segment's content (times to the ms, keywords sorted). */
+/**
+ * A normalised, frozen copy of a segment's content (times to the ms, keywords sorted).
+ * @param {Record<string, any>} segment
+ * @returns {Segment}
+ */
 export function normalise(segment) {
   const keywords = Array.isArray(segment.keywords)
     ? [...new Set(segment.keywords.map(Number))].sort((a, b) => a - b)
@@ -36,6 +53,11 @@ export function normalise(segment) {
   });
 }
 
+/**
+ * Return whether two contents (null = absent) are the same once normalised.
+ * @param {Record<string, any> | null | undefined} a
+ * @param {Record<string, any> | null | undefined} b
+ */
 export function sameContent(a, b) {
   if (a == null || b == null) return a == null && b == null;
   const x = normalise(a);
@@ -43,11 +65,16 @@ export function sameContent(a, b) {
   return FIELDS.every((f) =>
     f === "keywords"
       ? x.keywords.length === y.keywords.length && x.keywords.every((k, i) => k === y.keywords[i])
-      : x[f] === y[f],
+      : x[/** @type {keyof Segment} */ (f)] === y[/** @type {keyof Segment} */ (f)],
   );
 }
 
-/** The fields where `after` differs from `before` (both content objects). */
+/**
+ * The fields where `after` differs from `before` (both content objects).
+ * @param {Record<string, any> | null} before
+ * @param {Record<string, any> | null} after
+ * @returns {string[]}
+ */
 export function changedFields(before, after) {
   if (!before || !after) return FIELDS.slice();
   return FIELDS.filter((f) => !sameContent({ ...before, [f]: after[f] }, before));
@@ -88,6 +115,7 @@ export class AnnotationState extends EventTarget {
     this.undoStack = [];
     this.redoStack = [];
     this.selectedId = null;
+    /** @type {Edge} */
     this.selectedEdge = "start";
     this._sorted = null;
     this._batch = null;
@@ -95,6 +123,10 @@ export class AnnotationState extends EventTarget {
 
   // --- reading -----------------------------------------------------------------------------
 
+  /**
+   * @param {string | null} id
+   * @returns {Segment | null}
+   */
   get(id) {
     return this.segments.get(id) ?? null;
   }
@@ -103,7 +135,10 @@ export class AnnotationState extends EventTarget {
     return this.segments.size;
   }
 
-  /** Segments sorted by start, then end (cached until the next change). */
+  /**
+   * Segments sorted by start, then end (cached until the next change).
+   * @returns {Segment[]}
+   */
   sorted() {
     if (!this._sorted) {
       this._sorted = [...this.segments.values()].sort(
@@ -113,6 +148,7 @@ export class AnnotationState extends EventTarget {
     return this._sorted;
   }
 
+  /** @param {string | null} id */
   indexOf(id) {
     return this.sorted().findIndex((s) => s.id === id);
   }
@@ -121,7 +157,11 @@ export class AnnotationState extends EventTarget {
     return this.get(this.selectedId);
   }
 
-  /** The segment under time t (the latest-starting one when several overlap). */
+  /**
+   * The segment under time t (the latest-starting one when several overlap).
+   * @param {number} t
+   * @returns {Segment | null}
+   */
   segmentAt(t) {
     let found = null;
     for (const s of this.sorted()) {
@@ -131,7 +171,12 @@ export class AnnotationState extends EventTarget {
     return found;
   }
 
-  /** Segments other than `exceptId` that overlap [start, end] by more than touching. */
+  /**
+   * Segments other than `exceptId` that overlap [start, end] by more than touching.
+   * @param {number} start
+   * @param {number} end
+   * @param {string | null} [exceptId]
+   */
   overlapping(start, end, exceptId = null) {
     return this.sorted().filter((s) => s.id !== exceptId && s.start < end && start < s.end);
   }
@@ -139,6 +184,9 @@ export class AnnotationState extends EventTarget {
   /**
    * The range an edge of a segment may move in: not past the other edge (keeping minLength)
    * and, when overlaps are not allowed, not across the neighbours (edges may touch).
+   * @param {string} id
+   * @param {Edge} edge
+   * @returns {[number, number] | null}
    */
   edgeLimits(id, edge) {
     const s = this.get(id);
@@ -157,8 +205,12 @@ export class AnnotationState extends EventTarget {
     return [roundMs(lo), roundMs(hi)];
   }
 
-  /** Free stretches of [0, duration] not covered by any segment, at least minLength long. */
+  /**
+   * Free stretches of [0, duration] not covered by any segment, at least minLength long.
+   * @returns {[number, number][]}
+   */
   gaps() {
+    /** @type {[number, number][]} */
     const out = [];
     let t = 0;
     for (const s of this.sorted()) {
@@ -173,6 +225,9 @@ export class AnnotationState extends EventTarget {
    * Clip a wanted [start, end] to the free gap that holds `start` (no-overlap projects), so that
    * "mark start … mark end" over a neighbour still gives a valid segment. Returns null when
    * nothing of at least minLength is left.
+   * @param {number} start
+   * @param {number} end
+   * @returns {[number, number] | null}
    */
   fitRange(start, end) {
     let a = Math.max(0, Math.min(start, end));
@@ -248,6 +303,12 @@ export class AnnotationState extends EventTarget {
     }
   }
 
+  /**
+   * Add a segment (one history step) and return its id.
+   * @param {Record<string, any>} fields
+   * @param {{ label?: string, select?: boolean }} [options]
+   * @returns {string}
+   */
   create(fields, { label = "create segment", select = true } = {}) {
     const id = fields.id ?? this.makeId();
     if (this.segments.has(id)) throw new EditError("A segment with this id exists.");
@@ -267,6 +328,12 @@ export class AnnotationState extends EventTarget {
     return id;
   }
 
+  /**
+   * Change a segment's fields (one history step); return false when nothing changed.
+   * @param {string} id
+   * @param {Record<string, any>} patch
+   * @param {{ label?: string }} [options]
+   */
   update(id, patch, { label = "edit segment" } = {}) {
     const before = this.get(id);
     if (!before) throw new EditError("No such segment.");
@@ -278,6 +345,11 @@ export class AnnotationState extends EventTarget {
     return true;
   }
 
+  /**
+   * Delete a segment (one history step); return false when there was none.
+   * @param {string} id
+   * @param {{ label?: string }} [options]
+   */
   remove(id, { label = "delete segment" } = {}) {
     const before = this.get(id);
     if (!before) return false;
@@ -332,7 +404,10 @@ export class AnnotationState extends EventTarget {
 
   // --- outside the history -----------------------------------------------------------------
 
-  /** Replace everything with the server's segments (page load); clears the history. */
+  /**
+   * Replace everything with the server's segments (page load); clears the history.
+   * @param {Record<string, any>[]} segments
+   */
   load(segments) {
     this.segments.clear();
     for (const s of segments) this.segments.set(String(s.id), normalise(s));
@@ -345,6 +420,9 @@ export class AnnotationState extends EventTarget {
   /**
    * Put a segment's content (or its absence) in place without a history step: a version adopted
    * from the server ("server") or an unsent edit restored from storage ("restore").
+   * @param {string} id
+   * @param {Record<string, any> | null} content
+   * @param {"server" | "restore"} [source]
    */
   adopt(id, content, source = "server") {
     this._set(id, content ? normalise({ ...content, id }) : null);
@@ -354,6 +432,10 @@ export class AnnotationState extends EventTarget {
 
   // --- selection ---------------------------------------------------------------------------
 
+  /**
+   * @param {string | null} id
+   * @param {Edge | null} [edge]
+   */
   select(id, edge = null) {
     const nextId = id && this.segments.has(id) ? id : null;
     const nextEdge = edge ?? (nextId === this.selectedId ? this.selectedEdge : "start");
@@ -367,7 +449,12 @@ export class AnnotationState extends EventTarget {
     if (this.selectedId) this.select(this.selectedId, this.selectedEdge === "start" ? "end" : "start");
   }
 
-  /** Select the segment after (+1) or before (-1) time t / the selection. */
+  /**
+   * Select the segment after (+1) or before (-1) time t / the selection.
+   * @param {1 | -1} direction
+   * @param {number} t
+   * @returns {Segment | null}
+   */
   step(direction, t) {
     const list = this.sorted();
     if (!list.length) return null;

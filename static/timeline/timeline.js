@@ -411,13 +411,18 @@ export class Timeline {
     return e.clientX - this.body.getBoundingClientRect().left;
   }
 
+  /**
+   * The segment edge (or, failing that, body) under x px.
+   * @param {number} x
+   * @returns {{ segment: import("../annotator/state.js").Segment, edge: import("../annotator/state.js").Edge | null } | null}
+   */
   _hit(x) {
     const vp = this.viewport;
     const list = this.state.sorted();
     const sel = this.state.selected;
     const candidates = sel ? [sel, ...list] : list;
     for (const s of candidates) {
-      for (const edge of ["start", "end"]) {
+      for (const edge of /** @type {const} */ (["start", "end"])) {
         if (Math.abs(vp.x(s[edge]) - x) <= EDGE_HIT_PX) return { segment: s, edge };
       }
     }
