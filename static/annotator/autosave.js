@@ -17,10 +17,25 @@ import { changedFields, normalise, sameContent } from "./state.js";
 
 const STORAGE_VERSION = 1;
 
+/**
+ * @typedef {import("./state.js").Segment} Segment
+ * @typedef {{ base_version: number, base: Segment | null, local: Segment | null, at: number }} PendingEntry
+ * @typedef {{ id: string, base: Segment | null, local: Segment | null, server: Segment | null, at: number }} Conflict
+ * @typedef {{ v: number, pending: Record<string, PendingEntry>, conflicts: Record<string, Conflict> }} Stored
+ */
+
+/**
+ * Return the local-storage key of an assignment's unsent changes.
+ * @param {number | string} assignmentId
+ */
 export function storageKey(assignmentId) {
   return `gesturelab:unsent:${assignmentId}`;
 }
 
+/**
+ * @param {Segment} content
+ * @param {number} baseVersion
+ */
 function toWrite(content, baseVersion) {
   return {
     base_version: baseVersion,
@@ -35,6 +50,13 @@ function toWrite(content, baseVersion) {
 }
 
 export class Autosave extends EventTarget {
+  /**
+   * @param {{
+   *   state: import("./state.js").AnnotationState, api: import("./api.js").Api, assignmentId: number,
+   *   storage?: Storage | null, delayMs?: number, backoffMs?: number, maxBackoffMs?: number,
+   *   timers?: any, random?: () => number, readOnly?: boolean,
+   * }} options
+   */
   constructor({
     state,
     api,
@@ -60,11 +82,16 @@ export class Autosave extends EventTarget {
     this.random = random;
     this.readOnly = readOnly;
 
-    this.versions = new Map(); // id → the server's version (0: never on the server)
-    this.acked = new Map(); // id → the content the server holds (null: deleted / absent)
+    /** @type {Map<string, number>} id → the server's version (0: never on the server) */
+    this.versions = new Map();
+    /** @type {Map<string, Segment | null>} id → the content the server holds (null: deleted / absent) */
+    this.acked = new Map();
+    /** @type {Set<string>} */
     this.dirty = new Set();
-    this.rejected = new Map(); // id → {message, details}
-    this.conflicts = new Map(); // id → {id, base, local, server, at}
+    /** @type {Map<string, { message: string, details: any }>} */
+    this.rejected = new Map();
+    /** @type {Map<string, Conflict>} */
+    this.conflicts = new Map();
     this.inflight = null;
     this.failures = 0;
     this.lastError = null;
@@ -72,8 +99,8 @@ export class Autosave extends EventTarget {
     this._timer = null;
     this._retryTimer = null;
     this._pumping = null;
-    this._onChange = (event) => {
-      const { ids, source } = event.detail;
+    this._onChange = (/** @type {Event} */ event) => {
+      const { ids, source } = /** @type {CustomEvent} */ (event).detail;
       if (source === "edit" || source === "undo" || source === "redo") this.markDirty(ids);
     };
   }
@@ -84,6 +111,7 @@ export class Autosave extends EventTarget {
    * Take the server's segments as the acknowledged state, then restore what local storage
    * kept from an earlier page (resend it, or record a conflict when the server moved on).
    * Returns {restored, conflicts}.
+   * @param {Record<string, any>[]} serverSegments
    */
   start(serverSegments) {
     for (const s of serverSegments) {
@@ -130,6 +158,7 @@ export class Autosave extends EventTarget {
       this.conflicts.set(id, { ...c, local, server, base: c.base ? normalise(c.base) : null });
     }
     this._write(() => {
+      /** @type {Stored} */
       const fresh = { v: STORAGE_VERSION, pending: {}, conflicts: {} };
       for (const id of this.dirty) fresh.pending[id] = this._entry(id);
       for (const [id, c] of this.conflicts) fresh.conflicts[id] = c;
@@ -141,6 +170,7 @@ export class Autosave extends EventTarget {
 
   // --- the queue ---------------------------------------------------------------------------
 
+  /** @param {Iterable<string>} ids */
   markDirty(ids) {
     if (this.readOnly) return;
     for (const id of ids) {
@@ -152,6 +182,7 @@ export class Autosave extends EventTarget {
     this._emitStatus();
   }
 
+  /** @param {number} delay */
   _schedule(delay) {
     if (this._timer || this._retryTimer || this._pumping || this.fatal) return;
     this._timer = this.timers.setTimeout(() => {
@@ -268,6 +299,10 @@ export class Autosave extends EventTarget {
     this._emitStatus();
   }
 
+  /**
+   * @param {string} id
+   * @param {Segment | null} sent
+   */
   _settle(id, sent) {
     if (!this.dirty.has(id) && !this.rejected.has(id)) {
       this._write((stored) => {
@@ -282,6 +317,12 @@ export class Autosave extends EventTarget {
     }
   }
 
+  /**
+   * @param {string} id
+   * @param {Segment | null} local
+   * @param {any} current the server's segment (null: deleted)
+   * @param {Segment | null} base
+   */
   _conflict(id, local, current, base) {
     const server = current ? normalise({ ...current, id }) : null;
     if (current) this.versions.set(id, current.version);
@@ -310,6 +351,7 @@ export class Autosave extends EventTarget {
    * current content, as a normal (undoable, autosaved) edit. A segment deleted on the server
    * comes back as a new segment. Returns the id of the segment that now holds the local edit.
    */
+  /** @param {string} id */
   reapply(id) {
     const c = this.conflicts.get(id);
     if (!c) return null;
@@ -323,8 +365,10 @@ export class Autosave extends EventTarget {
     } else {
       if (!this.state.get(id)) this.state.adopt(id, server, "server");
       const fields = c.base ? changedFields(c.base, c.local) : Object.keys(c.local);
+      /** @type {Record<string, any>} */
       const patch = {};
-      for (const f of fields) if (f !== "id") patch[f] = c.local[f];
+      const local = /** @type {Record<string, any>} */ (c.local);
+      for (const f of fields) if (f !== "id") patch[f] = local[f];
       this.state.update(id, patch, { label: "re-apply my version" });
     }
     this.discard(id);
@@ -332,6 +376,7 @@ export class Autosave extends EventTarget {
   }
 
   /** Drop the local version of a conflict (the server's stays). */
+  /** @param {string} id */
   discard(id) {
     if (!this.conflicts.delete(id)) return;
     this._write((stored) => {
@@ -343,6 +388,10 @@ export class Autosave extends EventTarget {
 
   // --- storage -----------------------------------------------------------------------------
 
+  /**
+   * @param {string} id
+   * @returns {PendingEntry}
+   */
   _entry(id) {
     return {
       base_version: this.versions.get(id) ?? 0,
@@ -352,6 +401,7 @@ export class Autosave extends EventTarget {
     };
   }
 
+  /** @param {string} id */
   _persist(id) {
     this._write((stored) => {
       const local = this.state.get(id);
@@ -364,7 +414,9 @@ export class Autosave extends EventTarget {
     });
   }
 
+  /** @returns {Stored} */
   _read() {
+    /** @type {Stored} */
     const empty = { v: STORAGE_VERSION, pending: {}, conflicts: {} };
     if (!this.storage) return empty;
     try {
@@ -376,6 +428,7 @@ export class Autosave extends EventTarget {
     }
   }
 
+  /** @param {(stored: Stored) => Stored} update */
   _write(update) {
     if (!this.storage || this.readOnly) return;
     const next = update(this._read());
@@ -430,6 +483,10 @@ export class Autosave extends EventTarget {
     this._emit("status", this.status);
   }
 
+  /**
+   * @param {string} type
+   * @param {any} detail
+   */
   _emit(type, detail) {
     this.dispatchEvent(Object.assign(new Event(type), { detail }));
   }

@@ -23,8 +23,8 @@ const EMOTION = ["emotion"];
  * @returns {Binding[]}
  */
 export function buildKeymap({ kind = "semantic", labels = null } = {}) {
-  const emotionName = (id) => labels?.emotionName(id) ?? String(id);
-  const levelName = (level) => labels?.levels.find((l) => l.level === level)?.label ?? level;
+  const emotionName = (/** @type {number} */ id) => labels?.emotionName(id) ?? String(id);
+  const levelName = (/** @type {number} */ level) => labels?.levels.find((l) => l.level === level)?.label ?? level;
   /** @type {Binding[]} */
   const bindings = [
     // Playback
@@ -281,6 +281,7 @@ export function buildKeymap({ kind = "semantic", labels = null } = {}) {
   return bindings;
 }
 
+/** @type {Record<string, string>} */
 const NAMED = {
   " ": "Space",
   Spacebar: "Space",
@@ -292,7 +293,11 @@ const NAMED = {
   Del: "Delete",
 };
 
-/** The key name of a KeyboardEvent-like {key, code, ctrlKey, metaKey, altKey, shiftKey}. */
+/**
+ * The key name of a KeyboardEvent-like {key, code, ctrlKey, metaKey, altKey, shiftKey}.
+ * @param {{ key: string, code?: string, ctrlKey?: boolean, metaKey?: boolean, altKey?: boolean, shiftKey?: boolean }} event
+ * @returns {string | null}
+ */
 export function eventKeyName(event) {
   let key = NAMED[event.key] ?? event.key;
   if (!key || key === "Unidentified" || ["Shift", "Control", "Alt", "Meta"].includes(key)) {
@@ -319,8 +324,12 @@ export function eventKeyName(event) {
   return name + key;
 }
 
-/** Map key name → binding, throwing if one key is bound twice. */
+/**
+ * Map key name → binding, throwing if one key is bound twice.
+ * @param {Binding[]} bindings
+ */
 export function indexKeymap(bindings) {
+  /** @type {Map<string, Binding>} */
   const byKey = new Map();
   for (const binding of bindings) {
     for (const key of binding.keys) {
@@ -333,7 +342,10 @@ export function indexKeymap(bindings) {
   return byKey;
 }
 
-/** A KeyboardEvent-like object that produces the given key name (for tests). */
+/**
+ * A KeyboardEvent-like object that produces the given key name (for tests).
+ * @param {string} name
+ */
 export function syntheticEvent(name) {
   // Names never combine a modifier with the "+" key itself, so splitting on "+" is safe.
   const parts = name === "+" ? ["+"] : name.split("+");
@@ -360,16 +372,20 @@ const PRETTY = {
   Escape: "Esc",
 };
 
-/** How a key name is printed in the help overlay. */
+/**
+ * How a key name is printed in the help overlay.
+ * @param {string} name
+ */
 export function prettyKey(name) {
   if (name === "+") return "+";
   const parts = name.split("+");
   const key = parts.pop();
-  return [...parts, PRETTY[key] ?? key].join("+");
+  return [...parts, /** @type {Record<string, string>} */ (PRETTY)[key] ?? key].join("+");
 }
 
 // --- DOM ---------------------------------------------------------------------------------------
 
+/** @param {any} target */
 function isTyping(target) {
   if (!target?.tagName) return false;
   const tag = target.tagName.toLowerCase();
@@ -391,7 +407,9 @@ function isTyping(target) {
  */
 export function installKeys({ target = document, bindings, actions, isReadOnly = () => false, onBlocked = () => {} }) {
   const byKey = indexKeymap(bindings);
-  const handler = (event) => {
+  /** @param {Event} e */
+  const handler = (e) => {
+    const event = /** @type {KeyboardEvent & { target: any }} */ (e);
     if (event.defaultPrevented || event.isComposing) return;
     if (isTyping(event.target)) {
       if (event.key === "Escape") event.target.blur();
@@ -418,9 +436,15 @@ export function installKeys({ target = document, bindings, actions, isReadOnly =
   return () => target.removeEventListener("keydown", handler);
 }
 
-/** Fill `container` with the help: one table row per binding, grouped, keys as <kbd>. */
+/**
+ * Fill `container` with the help: one table row per binding, grouped, keys as <kbd>.
+ * @param {HTMLElement} container
+ * @param {Binding[]} bindings
+ * @param {{ readOnly?: boolean }} [options]
+ */
 export function renderHelp(container, bindings, { readOnly = false } = {}) {
   container.replaceChildren();
+  /** @type {Map<string, Binding[]>} */
   const groups = new Map();
   for (const b of bindings) {
     if (!groups.has(b.group)) groups.set(b.group, []);

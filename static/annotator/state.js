@@ -19,6 +19,8 @@
  *   flag: string, keywords: readonly number[], emotion: number | null,
  * }>} Segment
  * @typedef {"start" | "end"} Edge
+ * @typedef {{ id: string, before: Segment | null, after: Segment | null }} Change
+ * @typedef {{ label: string, changes: Change[] }} HistoryEntry
  */
 
 export const HISTORY_LIMIT = 200;
@@ -111,9 +113,13 @@ export class AnnotationState extends EventTarget {
     this.minLength = Math.max(0.001, minLength);
     this.historyLimit = historyLimit;
     this.makeId = makeId;
+    /** @type {Map<string, Segment>} */
     this.segments = new Map();
+    /** @type {HistoryEntry[]} */
     this.undoStack = [];
+    /** @type {HistoryEntry[]} */
     this.redoStack = [];
+    /** @type {string | null} */
     this.selectedId = null;
     /** @type {Edge} */
     this.selectedEdge = "start";
@@ -247,6 +253,7 @@ export class AnnotationState extends EventTarget {
 
   // --- editing -----------------------------------------------------------------------------
 
+  /** @param {Segment} content */
   _check(content) {
     if (!(content.start >= 0 && content.end <= this.duration + 1e-9)) {
       throw new EditError("The segment must lie inside the take.");
@@ -260,12 +267,20 @@ export class AnnotationState extends EventTarget {
     }
   }
 
+  /**
+   * @param {string} id
+   * @param {Segment | null} content
+   */
   _set(id, content) {
     if (content) this.segments.set(id, content);
     else this.segments.delete(id);
     this._sorted = null;
   }
 
+  /**
+   * @param {string} label
+   * @param {Change[]} changes
+   */
   _record(label, changes) {
     if (!changes.length) return;
     if (this._batch) {
@@ -281,11 +296,21 @@ export class AnnotationState extends EventTarget {
     );
   }
 
+  /**
+   * @param {string[]} ids
+   * @param {"edit" | "undo" | "redo" | "server" | "restore" | "load"} source
+   */
   _emitChange(ids, source) {
     this.dispatchEvent(Object.assign(new Event("change"), { detail: { ids: [...new Set(ids)], source } }));
   }
 
-  /** Group several edits into one undo step (and one change event). */
+  /**
+   * Group several edits into one undo step (and one change event).
+   * @template T
+   * @param {string} label
+   * @param {() => T} fn
+   * @returns {T}
+   */
   transaction(label, fn) {
     if (this._batch) return fn();
     this._batch = { label, changes: [] };
@@ -364,6 +389,10 @@ export class AnnotationState extends EventTarget {
     return true;
   }
 
+  /**
+   * @param {HistoryEntry} entry
+   * @param {"undo" | "redo"} direction
+   */
   _replay(entry, direction) {
     const changes = direction === "undo" ? [...entry.changes].reverse() : entry.changes;
     for (const c of changes) {

@@ -114,7 +114,7 @@ async function main() {
     mediaSource(take.media.audio),
     fetch(take.media.peaks, { credentials: "same-origin" })
       .then((r) => (r.ok ? r.json() : null))
-      .catch(() => null),
+      .catch(() => /** @type {any} */ (null)),
   ]);
   const audio = createClock({ src: source.src, container: ui.player });
   await whenReady(audio).catch((error) => showMessage(error.message, "error"));

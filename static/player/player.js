@@ -12,6 +12,11 @@
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
+/**
+ * @param {number} t
+ * @param {number} fps
+ * @param {number} count
+ */
 function clampFrame(t, fps, count) {
   if (!(count > 0)) return 0;
   const f = Math.round((Number.isFinite(t) ? t : 0) * fps);
@@ -37,7 +42,9 @@ export class SkeletonPlayer {
     this.positions = positions;
     this.bones = skeleton.bones?.length
       ? skeleton.bones
-      : skeleton.parents.map((p, c) => [p, c]).filter(([p]) => p >= 0);
+      : skeleton.parents
+          .map((/** @type {number} */ p, /** @type {number} */ c) => [p, c])
+          .filter((/** @type {number[]} */ [p]) => p >= 0);
     this.currentFrame = -1;
     this.renders = 0;
     this._dirty = true;
@@ -162,6 +169,7 @@ export class SkeletonPlayer {
     return frame;
   }
 
+  /** @param {number} frame */
   _writeFrame(frame) {
     if (!this.renderer) return;
     const p = this.positions;
@@ -197,6 +205,7 @@ export class SkeletonPlayer {
 
 /** An uploaded video in place of the skeleton, kept on the audio clock. */
 export class VideoPlayer {
+  /** @param {{ container: HTMLElement, clock: HTMLMediaElement, src: string, fps?: number }} options */
   constructor({ container, clock, src, fps = 30 }) {
     this.clock = clock;
     this.fps = fps;
