@@ -8,7 +8,20 @@ import { formatTime } from "../timeline/viewport.js";
 
 export const KEYWORD_CONTEXT_S = 2;
 
+/**
+ * @typedef {import("./state.js").Segment} Segment
+ * @typedef {{ index: number, start: number, end: number, text?: string }} Word
+ */
+
 export class Panel {
+  /**
+   * @param {{
+   *   container: HTMLElement, state: import("./state.js").AnnotationState, labels: import("./labels.js").Labels,
+   *   kind: string, words: Word[], project: any, readOnly: boolean,
+   *   edit: <T>(fn: () => T) => T | undefined, seek: (t: number, until?: number | null) => void,
+   *   onSubmit: () => unknown, onFill: () => unknown,
+   * }} options
+   */
   constructor({ container, state, labels, kind, words, project, readOnly, edit, seek, onSubmit, onFill }) {
     this.container = container;
     this.state = state;
@@ -34,11 +47,13 @@ export class Panel {
     this.render();
   }
 
+  /** @param {Segment} s */
   needsKeywords(s) {
     const from = this.project.keywords_required_from_level;
     return this.kind === "semantic" && from != null && s.level != null && s.level >= from && !s.keywords.length;
   }
 
+  /** @param {Segment} s */
   describe(s) {
     if (!s) return "";
     const label = this.kind === "emotion" ? this.labels.emotionName(s.emotion) : this.labels.levelName(s.level);
@@ -96,8 +111,9 @@ export class Panel {
     }
   }
 
+  /** @param {Segment} s */
   _timeRow(s) {
-    const input = (edge) => {
+    const input = (/** @type {"start" | "end"} */ edge) => {
       const field = h("input", {
         type: "number",
         step: "0.001",
@@ -126,6 +142,10 @@ export class Panel {
     );
   }
 
+  /**
+   * @param {HTMLElement} box
+   * @param {Segment} s
+   */
   _semantic(box, s) {
     const related = h(
       "fieldset",
@@ -155,7 +175,7 @@ export class Panel {
       ...this.labels.intensities.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))),
     );
     grid.append(head);
-    const levelButton = (level, keyHint) => {
+    const levelButton = (/** @type {number | null} */ level, /** @type {string} */ keyHint) => {
       const l = this.labels.level(level);
       if (!l) return h("td");
       return h(
@@ -173,7 +193,7 @@ export class Panel {
     };
     const none = this.labels.levelFor("none");
     const beat = this.labels.levelFor("beat");
-    const wide = (cell) => {
+    const wide = (/** @type {HTMLElement & { colSpan?: number }} */ cell) => {
       cell.colSpan = 3;
       return cell;
     };
@@ -181,6 +201,7 @@ export class Panel {
       h("tr", {}, h("th", {}, "none ", h("kbd", {}, "0")), wide(levelButton(none, "0"))),
       h("tr", {}, h("th", {}, "beat ", h("kbd", {}, "b")), wide(levelButton(beat, "b"))),
     );
+    /** @type {Record<string, string>} */
     const typeKey = { deictic: "d", iconic: "i", metaphoric: "m" };
     for (const type of this.labels.gradedTypes) {
       grid.append(
@@ -227,6 +248,7 @@ export class Panel {
     box.append(this._keywords(s));
   }
 
+  /** @param {Segment} s */
   _keywords(s) {
     const chosen = new Set(s.keywords);
     const near = this.words.filter((w) => w.end >= s.start - KEYWORD_CONTEXT_S && w.start <= s.end + KEYWORD_CONTEXT_S);
@@ -285,6 +307,10 @@ export class Panel {
     );
   }
 
+  /**
+   * @param {string} id
+   * @param {number} index
+   */
   toggleKeyword(id, index) {
     const s = this.state.get(id);
     if (!s) return;
@@ -294,6 +320,10 @@ export class Panel {
     this.edit(() => this.state.update(id, { keywords: [...set] }, { label: "keyword" }));
   }
 
+  /**
+   * @param {HTMLElement} box
+   * @param {Segment} s
+   */
   _emotion(box, s) {
     box.append(
       h(
@@ -328,7 +358,7 @@ export class Panel {
     }
     box.append(header);
     const table = h("table", { className: "seg-list", id: "segment-list" });
-    list.forEach((s, i) => {
+    list.forEach((/** @type {Segment} */ s, /** @type {number} */ i) => {
       const label = this.kind === "emotion" ? this.labels.emotionName(s.emotion) : this.labels.levelName(s.level);
       const colour = this.kind === "emotion" ? this.labels.emotionColour(s.emotion) : this.labels.levelColour(s.level);
       const row = h(
@@ -371,6 +401,10 @@ export class Panel {
     this.submitBox.append(this.submitButton, this.problemsBox);
   }
 
+  /**
+   * @param {any[]} problems
+   * @param {string} [message]
+   */
   showProblems(problems, message = "") {
     this.problemsBox.replaceChildren();
     if (!problems.length && !message) return;

@@ -14,6 +14,7 @@ import { Viewport, firstEndingAfter, formatTime, tickStep } from "./viewport.js"
 const EDGE_HIT_PX = 6;
 const HEIGHTS = { ruler: 18, wave: 64, words: 30, segments: 44 };
 
+/** @param {number[][]} pairs */
 function interleave(pairs) {
   const out = new Float32Array(pairs.length * 2);
   for (let i = 0; i < pairs.length; i += 1) {
@@ -126,6 +127,7 @@ export class Timeline {
     body.addEventListener("mousedown", (e) => e.preventDefault());
   }
 
+  /** @param {any} peaks */
   _createWave(peaks) {
     this.peakCount = peaks?.peaks?.length ?? 0;
     const data = this.peakCount ? interleave(peaks.peaks) : new Float32Array([0, 0]);
@@ -165,6 +167,7 @@ export class Timeline {
     this.invalidate();
   }
 
+  /** @param {boolean} zoomChanged */
   _syncWave(zoomChanged) {
     const vp = this.viewport;
     this.scrollInner.style.width = `${vp.totalWidth}px`;
@@ -184,6 +187,10 @@ export class Timeline {
   }
 
   /** Zoom in (+1) or out (−1) around the cursor (or an x position). */
+  /**
+   * @param {number} direction
+   * @param {number | null} [anchorX]
+   */
   zoom(direction, anchorX = null) {
     const vp = this.viewport;
     const x = anchorX ?? Math.min(vp.width, Math.max(0, vp.x(this.time)));
@@ -200,6 +207,10 @@ export class Timeline {
   }
 
   /** Called every animation frame with the clock's time. */
+  /**
+   * @param {number} t
+   * @param {boolean} playing
+   */
   setTime(t, playing) {
     const moved = t !== this.time;
     this.time = t;
@@ -225,11 +236,13 @@ export class Timeline {
     if (this._dirty) this.draw();
   }
 
+  /** @param {number | null} t */
   setPending(t) {
     this.pendingStart = t;
     this.invalidate();
   }
 
+  /** @param {number} t */
   _wordAt(t) {
     const i = firstEndingAfter(this.words, t);
     const w = this.words[i];
@@ -245,6 +258,7 @@ export class Timeline {
     this._drawSegments();
   }
 
+  /** @param {HTMLCanvasElement} canvas */
   _ctx(canvas) {
     const ctx = canvas.getContext("2d");
     ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
@@ -314,6 +328,7 @@ export class Timeline {
     }
   }
 
+  /** @param {import("../annotator/state.js").Segment} s */
   _segmentLabel(s) {
     if (this.kind === "emotion") return this.labels.emotionName(s.emotion);
     let text = s.level == null ? "?" : this.labels.levelName(s.level);
@@ -323,6 +338,7 @@ export class Timeline {
     return text;
   }
 
+  /** @param {import("../annotator/state.js").Segment} s */
   _segmentColour(s) {
     return this.kind === "emotion" ? this.labels.emotionColour(s.emotion) : this.labels.levelColour(s.level);
   }
@@ -336,7 +352,7 @@ export class Timeline {
     ctx.font = "11px system-ui, sans-serif";
     ctx.textBaseline = "middle";
     const selectedId = this.state.selectedId;
-    const drawOne = (s, selected) => {
+    const drawOne = (/** @type {import("../annotator/state.js").Segment} */ s, /** @type {boolean} */ selected) => {
       let { start, end } = s;
       if (this._drag?.mode === "edge" && this._drag.id === s.id) {
         if (this._drag.edge === "start") start = this._drag.value;
@@ -407,6 +423,7 @@ export class Timeline {
 
   // --- mouse -------------------------------------------------------------------------------
 
+  /** @param {MouseEvent} e */
   _localX(e) {
     return e.clientX - this.body.getBoundingClientRect().left;
   }
@@ -431,6 +448,7 @@ export class Timeline {
     return body ? { segment: body, edge: null } : null;
   }
 
+  /** @param {MouseEvent} e */
   _onHover(e) {
     if (this._drag) return;
     const hit = this._hit(this._localX(e));
@@ -438,6 +456,7 @@ export class Timeline {
       hit?.edge && !this.readOnly ? "ew-resize" : hit ? "pointer" : this.readOnly ? "default" : "crosshair";
   }
 
+  /** @param {WheelEvent} e */
   _onWheel(e) {
     e.preventDefault();
     const vp = this.viewport;
@@ -454,6 +473,7 @@ export class Timeline {
     this.invalidate();
   }
 
+  /** @param {PointerEvent} e */
   _onPointerDown(e) {
     if (e.button !== 0) return;
     const x = this._localX(e);
@@ -478,7 +498,7 @@ export class Timeline {
       return;
     }
     this.segCanvas.setPointerCapture(e.pointerId);
-    const move = (ev) => this._onDragMove(ev);
+    const move = (/** @type {PointerEvent} */ ev) => this._onDragMove(ev);
     const up = () => {
       this.segCanvas.removeEventListener("pointermove", move);
       this.segCanvas.removeEventListener("pointerup", up);
@@ -490,6 +510,7 @@ export class Timeline {
     this.segCanvas.addEventListener("pointercancel", up);
   }
 
+  /** @param {PointerEvent} e */
   _onDragMove(e) {
     const d = this._drag;
     if (!d) return;
