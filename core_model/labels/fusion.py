@@ -21,12 +21,12 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from core_model.formats.labels import BEAT_LABEL_FPS, EMOTION_CLASSES, SEM_LEVEL_MAX
+from core_model.formats.labels import BEAT_LABEL_FPS, EMOTION_CLASSES, EMOTION_NAMES, SEM_LEVEL_MAX
 
 FusionMode = Literal["product", "segment", "keyword"]
 FUSION_MODES: tuple[FusionMode, ...] = ("product", "segment", "keyword")
 MAX_LEVEL = SEM_LEVEL_MAX
-NEUTRAL = 0
+NEUTRAL = EMOTION_NAMES.index("neutral")
 NO_LABEL = -1
 # Above this rate half a frame is shorter than the 0.5 ms that rounding times to ms may move a
 # row edge, so exported rows could no longer keep every frame inside its own row.
