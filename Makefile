@@ -59,10 +59,13 @@ lint: test-deps
 	# mode only so that no SECRET_KEY is needed to read the models.
 	DJANGO_DEBUG=1 $(VENV)/bin/mypy
 	$(VENV)/bin/lint-imports
+	npm run --silent lint:js
+	npm run --silent types:js
 
 format: test-deps
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
+	npm run --silent format:js
 
 clean:
 	rm -rf $(VENV) node_modules var/static

@@ -18,8 +18,8 @@ from django.core.cache import caches
 from annotator.models import AnnotationProject, Assignment, ProjectTake, Qualification
 from annotator.selectors import projects as selectors
 from annotator.selectors.annotations import TakeAnnotations, project_annotations
-from annotator.selectors.gold import QUALIFICATION_FPS, gold_agreement, gold_score
-from core_model.formats import EMOTION_NAMES, SEM_LEVEL_LABELS
+from annotator.selectors.gold import gold_agreement, gold_score
+from core_model.formats import BEAT_LABEL_FPS, EMOTION_NAMES, SEM_LEVEL_LABELS
 from core_model.labels import agreement, fusion
 
 # The page and `manage.py agreement` both default to these, so their intervals are the same.
@@ -296,7 +296,7 @@ def _interval(interval: agreement.Interval) -> dict:
 def project_agreement_report(
     project: AnnotationProject,
     *,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     resamples: int = DEFAULT_RESAMPLES,
     flag_below: float = DEFAULT_FLAG_BELOW,
     seed: int = DEFAULT_SEED,
@@ -398,7 +398,7 @@ def gold_report(project: AnnotationProject) -> dict:
     )
     report: dict[str, Any] = {
         "measure": GOLD_MEASURES[project.kind],
-        "fps": QUALIFICATION_FPS,
+        "fps": BEAT_LABEL_FPS,
         "threshold": project.qualification_threshold,
         "takes": [gold.take.stem for gold in golds],
         "raters": [],

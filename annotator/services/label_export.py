@@ -21,7 +21,14 @@ from annotator.selectors.annotations import project_annotations
 from annotator.take_sources import file_sha256
 from common.errors import DomainError
 from common.spreadsheet import csv_writer, spreadsheet_text
-from core_model.formats import SEM_LEVEL_LABELS, EmoRow, SemRow, write_emo, write_sem
+from core_model.formats import (
+    BEAT_LABEL_FPS,
+    SEM_LEVEL_LABELS,
+    EmoRow,
+    SemRow,
+    write_emo,
+    write_sem,
+)
 from core_model.labels import fusion
 
 MANIFEST_FORMAT = "gesturelab-labels/1"
@@ -236,7 +243,7 @@ def labels_export(
     *,
     projects: list[AnnotationProject],
     out_dir: Path,
-    fps: float = 15.0,
+    fps: float = BEAT_LABEL_FPS,
     mode: str = "product",
     with_media: bool = False,
 ) -> dict:

@@ -1,9 +1,13 @@
+// @ts-check
 // Fetch wrapper for the annotation API (annotator/api.py; its OpenAPI schema is served at
 // /api/openapi.json): session cookies, the CSRF header on unsafe methods, and ONE error type
 // built from the server's error envelope {"error": {"code", "message", "details"}}.
 // Network failures become ApiError with status 0.
 
 export class ApiError extends Error {
+  /**
+   * @param {{ status?: number, code?: string, message?: string, details?: any, retryAfterMs?: number | null }} [fields]
+   */
   constructor({ status = 0, code = "network", message = "", details = {}, retryAfterMs = null } = {}) {
     super(message || code);
     this.name = "ApiError";
@@ -35,6 +39,7 @@ export class ApiError extends Error {
   }
 }
 
+/** @param {string} name */
 function cookie(name) {
   if (typeof document === "undefined") return null;
   for (const part of document.cookie.split(";")) {
@@ -45,12 +50,20 @@ function cookie(name) {
 }
 
 export class Api {
+  /**
+   * @param {{ base?: string, csrfToken?: string, fetchImpl?: typeof fetch | null }} [options]
+   */
   constructor({ base = "/api/", csrfToken = "", fetchImpl = null } = {}) {
     this.base = base.endsWith("/") ? base : `${base}/`;
     this.csrfToken = csrfToken;
-    this.fetch = fetchImpl ?? ((...args) => globalThis.fetch(...args));
+    this.fetch = fetchImpl ?? ((input, init) => globalThis.fetch(input, init));
   }
 
+  /**
+   * @param {string} method
+   * @param {string} path
+   * @param {{ body?: any, query?: Record<string, any> }} [options]
+   */
   async request(method, path, { body, query } = {}) {
     let url = this.base + path.replace(/^\//, "");
     if (query) {
@@ -58,6 +71,7 @@ export class Api {
       for (const [k, v] of Object.entries(query)) if (v != null) params.set(k, String(v));
       url += `?${params}`;
     }
+    /** @type {Record<string, string>} */
     const headers = { Accept: "application/json" };
     if (body !== undefined) headers["Content-Type"] = "application/json";
     if (!["GET", "HEAD", "OPTIONS"].includes(method)) {
@@ -98,24 +112,40 @@ export class Api {
     return data;
   }
 
+  /** @param {number} id */
   getAssignment(id) {
     return this.request("GET", `assignments/${id}`);
   }
 
+  /**
+   * @param {number} assignmentId
+   * @param {string} segmentId
+   * @param {object} body
+   */
   putSegment(assignmentId, segmentId, body) {
     return this.request("PUT", `assignments/${assignmentId}/segments/${segmentId}`, { body });
   }
 
+  /**
+   * @param {number} assignmentId
+   * @param {string} segmentId
+   * @param {number} baseVersion
+   */
   deleteSegment(assignmentId, segmentId, baseVersion) {
     return this.request("DELETE", `assignments/${assignmentId}/segments/${segmentId}`, {
       query: { base_version: baseVersion },
     });
   }
 
+  /** @param {number} assignmentId */
   submit(assignmentId) {
     return this.request("POST", `assignments/${assignmentId}/submit`, { body: {} });
   }
 
+  /**
+   * @param {number} assignmentId
+   * @param {number} activeSeconds
+   */
   heartbeat(assignmentId, activeSeconds) {
     return this.request("POST", `assignments/${assignmentId}/heartbeat`, {
       body: { active_seconds: activeSeconds },
