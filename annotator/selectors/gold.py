@@ -12,7 +12,6 @@ from core_model.formats import BEAT_LABEL_FPS
 from core_model.labels import agreement, fusion
 
 
-
 def gold_agreement(*, gold: Assignment, candidate: Assignment, kind: str) -> agreement.Measure:
     """Return a rater's agreement with gold on one take: presence κ (semantic) or accuracy (emotion)."""
     n_frames = fusion.frame_count(gold.take.duration, BEAT_LABEL_FPS)
