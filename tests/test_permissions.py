@@ -18,7 +18,7 @@ from django.conf import settings
 from django.contrib.auth import get_user_model
 from django.db import transaction
 from django.test import Client
-from django.urls import URLPattern, URLResolver, get_resolver, resolve, reverse
+from django.urls import Resolver404, URLPattern, URLResolver, get_resolver, resolve, reverse
 
 from annotator.assignment import assignment_next
 from annotator.models import ImportJob
@@ -114,21 +114,34 @@ SAMPLE = {
 }
 
 
-def test_every_route_has_a_row_in_the_security_matrix():
+def _documented_routes(rows: list[Row]) -> tuple[set[str], list[str]]:
+    """Return the URLconf routes the rows resolve to and the rows that resolve to none."""
+    routes, stale = set(), []
+    for row in rows:
+        try:
+            routes.add(_route_of(row.path.format(**SAMPLE)))
+        except Resolver404:
+            stale.append(row.key)
+    return routes, stale
+
+
+def test_the_security_matrix_names_exactly_the_routes_of_the_urlconf():
     rows = matrix_rows()
-    assert len(rows) > 40
-    documented = {_route_of(row.path.format(**SAMPLE)) for row in rows}
-    admin_documented = any(row.path.startswith("/admin/") for row in rows)
-    missing = [
-        route
-        for route, _ in _routes(get_resolver().url_patterns)
-        if route not in documented and not (route.startswith("admin/") and admin_documented)
-    ]
-    assert not missing, f"routes without a row in docs/SECURITY.md: {missing}"
+    documented, stale = _documented_routes(rows)
+    assert not stale, f"rows of docs/SECURITY.md that match no route: {stale}"
+    # Django's admin is one URLconf of its own: its rows stand for all of its routes.
+    admin_documented = {route for route in documented if route.startswith("admin/")}
+    assert admin_documented, "docs/SECURITY.md has no row for the admin"
+    routes = {route for route, _ in _routes(get_resolver().url_patterns)}
+    public = {route for route in routes if not route.startswith("admin/")}
+    documented -= admin_documented
+    assert documented == public, f"routes without a row: {sorted(public - documented)}"
 
 
 def test_every_row_names_an_answer_for_every_role():
-    for row in matrix_rows():
+    rows = matrix_rows()
+    assert rows, "no permission table found in docs/SECURITY.md"
+    for row in rows:
         for role, cell in row.expected.items():
             assert re.fullmatch(r"\d{3}( → \S+)?", cell), f"{row.key} / {role}: {cell!r}"
 
@@ -241,8 +254,13 @@ def _answer(response, expected: str) -> str:
 @pytest.mark.django_db
 def test_every_url_answers_each_role_as_the_security_matrix_says(world):
     values, credentials = world
+    rows = matrix_rows()
+    # Every route is sent (the loop below cannot pass by finding no table).
+    assert _documented_routes(rows)[0] >= {
+        route for route, _ in _routes(get_resolver().url_patterns) if not route.startswith("admin/")
+    }
     wrong = []
-    for row in matrix_rows():
+    for row in rows:
         for role in ROLES:
             with transaction.atomic():
                 response = _send(_client(role, credentials), row, values, role)

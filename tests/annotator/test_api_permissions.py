@@ -84,6 +84,17 @@ MATRIX = {
     "next": (401, 200, 404, 200, 200),
 }
 ROLES = ("anonymous", "other", "outsider", "owner", "staff")
+# The operation each MATRIX row calls, as the OpenAPI schema names it (path below the API's root).
+OPERATIONS = {
+    "list": ("get", "/assignments"),
+    "detail": ("get", "/assignments/{assignment_id}"),
+    "segments": ("get", "/assignments/{assignment_id}/segments"),
+    "put": ("put", "/assignments/{assignment_id}/segments/{segment_id}"),
+    "delete": ("delete", "/assignments/{assignment_id}/segments/{segment_id}"),
+    "heartbeat": ("post", "/assignments/{assignment_id}/heartbeat"),
+    "submit": ("post", "/assignments/{assignment_id}/submit"),
+    "next": ("post", "/projects/{slug}/next"),
+}
 
 
 @pytest.mark.parametrize("endpoint", sorted(MATRIX))
@@ -92,6 +103,7 @@ def test_endpoint_answers_each_role_as_the_matrix_says(world, endpoint):
     for role, expected in zip(ROLES, MATRIX[endpoint], strict=True):
         before = list(Segment.objects.values_list("pk", "version", "deleted"))
         response = _call(_client(world, role), world, endpoint)
+        assert response.request["REQUEST_METHOD"] == OPERATIONS[endpoint][0].upper()
         assert response.status_code == expected, (role, response.content[:200])
         if expected != 200:
             assert "error" in response.json(), role
@@ -103,7 +115,11 @@ def test_every_api_route_is_in_the_matrix():
 
     operations = {
         (method, path)
-        for path, view in api.get_openapi_schema()["paths"].items()
+        for path, view in api.get_openapi_schema(path_prefix="")["paths"].items()
         for method in view
     }
-    assert len(operations) == len(MATRIX)
+    assert set(OPERATIONS) == set(MATRIX)
+    assert set(OPERATIONS.values()) == operations, {
+        "not in the matrix": sorted(operations - set(OPERATIONS.values())),
+        "no such operation": sorted(set(OPERATIONS.values()) - operations),
+    }

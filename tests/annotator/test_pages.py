@@ -55,8 +55,11 @@ def test_staff_see_every_project_with_take_counts(client, projects):
 def test_project_page_lists_its_takes(client, projects):
     client.force_login(_user("boss", staff=True))
     response = client.get(reverse("annotator:project_detail", args=["sem"]))
-    for take in Take.objects.all():
-        assert take.stem.encode() in response.content
+    assert response.status_code == 200
+    stems = list(Take.objects.values_list("stem", flat=True))
+    assert len(stems) == 2  # the demo takes, so the loop below checks something
+    for stem in stems:
+        assert stem.encode() in response.content
 
 
 def test_annotators_cannot_open_projects_they_are_not_on(client, projects):

@@ -42,6 +42,7 @@ def test_raters_are_refused_every_staff_page(client, project_with_work):
         reverse("annotator:raters_invite", args=[project.slug]),
         reverse("annotator:take_upload"),
     ]
+    assert len(set(urls)) == 3
     for url in urls:
         response = client.get(url)
         assert response.status_code == 302 and "/login/" in response.url, url

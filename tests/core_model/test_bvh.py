@@ -614,13 +614,32 @@ def test_two_processes_parse_the_same_frames(tmp_path, two_processes):
 
 
 @pytest.mark.parametrize("where", ["first half", "second half"])
-def test_two_processes_fall_back_on_blank_lines_anywhere(tmp_path, two_processes, where):
+def test_two_processes_fall_back_on_blank_lines_anywhere(
+    tmp_path, monkeypatch, two_processes, where
+):
+    import core_model.formats._motion_block as block
+
+    # The parent's parses (a forked child's calls never reach this list): the two-process
+    # attempt parses its first half, the fallback the whole block in this process.
+    ranges = []
+    real = block._parse_range
+
+    def spy(buf, wide, lo, end, *args):
+        ranges.append((lo, end))
+        return real(buf, wide, lo, end, *args)
+
+    monkeypatch.setattr(block, "_parse_range", spy)
     header, lines, frames = _big_file(tmp_path)
     at = 100 if where == "first half" else 1400
     spaced = lines[:at] + ["", "   "] + lines[at:]
-    motion = read_bvh(write(tmp_path, header + "\n".join(spaced) + "\n"))
+    path = write(tmp_path, header + "\n".join(spaced) + "\n")
+    motion = read_bvh(path)
     np.testing.assert_array_equal(motion.frames, frames)
-    assert two_processes  # tried in two processes first
+    assert two_processes == [False]  # tried in two processes first, and refused
+    size = path.stat().st_size
+    (half_lo, half_end), *fallback = ranges
+    assert half_end < size
+    assert fallback == [(half_lo, size)]  # then the whole block in one process
 
 
 def test_two_processes_name_the_bad_line_in_the_childs_half(tmp_path, two_processes):

@@ -39,6 +39,7 @@ def staff_client(client):
 def test_staff_pages_refuse_anonymous_visitors_and_annotators(study, label_project):
     annotator = Client()
     annotator.force_login(make_rater("rater", label_project))
+    assert len(set(staff_urls(study))) == 9
     for visitor in (Client(), annotator):
         for url in staff_urls(study):
             response = visitor.get(url)
@@ -52,7 +53,9 @@ def test_staff_pages_refuse_anonymous_visitors_and_annotators(study, label_proje
 
 
 def test_staff_see_every_page(staff_client, study):
-    for url in staff_urls(study):
+    urls = staff_urls(study)
+    assert len(set(urls)) == 9
+    for url in urls:
         response = staff_client.get(url)
         assert response.status_code == 200, url
     detail = staff_client.get(reverse("studies:detail", args=[study.slug]))
