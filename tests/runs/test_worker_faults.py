@@ -178,7 +178,6 @@ def test_an_evaluation_whose_worker_is_gone_is_queued_again_on_its_runs_queue(
     project, active, django_capture_on_commit_callbacks, monkeypatch
 ):
     from common.worker_recovery import executions_recover_all
-
     from runs.models import ModelRunEvaluation
 
     enqueued = []
