@@ -1,5 +1,7 @@
 # GestureLab: `make run` (install, migrate, demo data, server + task worker) and `make test`.
 PYTHON ?= python3.11
+# Test processes (pytest-xdist): one per core; PYTEST_WORKERS=0 runs the tests in this process.
+PYTEST_WORKERS ?= auto
 VENV := .venv
 PY := $(VENV)/bin/python
 HOST ?= 127.0.0.1
@@ -7,7 +9,7 @@ PORT ?= 8000
 # make run is local development: debug on unless the caller says otherwise.
 DEV_ENV := DJANGO_DEBUG=$${DJANGO_DEBUG:-1}
 
-.PHONY: run test deps test-deps migrate seed worker server bench lint format clean
+.PHONY: run test test-fast deps test-deps migrate seed worker server bench lint format clean
 
 $(VENV)/.app-installed: requirements.txt
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "Python 3.11 is needed ($(PYTHON) not found)"; exit 1; }
@@ -47,7 +49,11 @@ worker: migrate
 	$(DEV_ENV) $(PY) manage.py db_worker --queue-name '*'
 
 test: test-deps
-	$(VENV)/bin/pytest $(PYTEST_ARGS)
+	$(VENV)/bin/pytest -n $(PYTEST_WORKERS) $(PYTEST_ARGS)
+
+# Everything but the browser and the slow tests; needs no Chromium.
+test-fast: $(VENV)/.test-installed node_modules/.installed
+	$(VENV)/bin/pytest -n $(PYTEST_WORKERS) -m "not browser and not slow" $(PYTEST_ARGS)
 
 bench: deps
 	$(PY) bench/bvh_read.py

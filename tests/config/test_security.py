@@ -35,6 +35,7 @@ def test_check_deploy_is_clean_with_production_settings(tmp_path):
         SECRET_KEY="x" * 20 + "production-like-secret-key-with-enough-entropy-0123456789",
         ALLOWED_HOSTS="lab.example.org",
         GESTURELAB_VAR_DIR=str(tmp_path),
+        DJANGO_SETTINGS_MODULE="config.settings",
     )
     result = subprocess.run(
         [sys.executable, "manage.py", "check", "--deploy", "--fail-level", "WARNING"],
