@@ -613,14 +613,16 @@ def test_two_processes_parse_the_same_frames(tmp_path, two_processes):
     motion.frames[0, 0] = 1.5  # the shared-memory result is an ordinary writable array
 
 
-@pytest.mark.parametrize("where", ["first half", "second half"])
-def test_two_processes_fall_back_on_blank_lines_anywhere(
-    tmp_path, monkeypatch, two_processes, where
+@pytest.mark.parametrize("where, two_halves_fit", [("first half", False), ("second half", True)])
+def test_two_processes_handle_blank_lines_anywhere(
+    tmp_path, monkeypatch, two_processes, where, two_halves_fit
 ):
+    """Blank lines in the parent's half move the child's first value, so the attempt is refused
+    and the block is parsed again in one process; in the child's half they change nothing."""
     import core_model.formats._motion_block as block
 
     # The parent's parses (a forked child's calls never reach this list): the two-process
-    # attempt parses its first half, the fallback the whole block in this process.
+    # attempt parses its first half, a fallback the whole block in this process.
     ranges = []
     real = block._parse_range
 
@@ -635,11 +637,11 @@ def test_two_processes_fall_back_on_blank_lines_anywhere(
     path = write(tmp_path, header + "\n".join(spaced) + "\n")
     motion = read_bvh(path)
     np.testing.assert_array_equal(motion.frames, frames)
-    assert two_processes == [False]  # tried in two processes first, and refused
+    assert two_processes == [two_halves_fit]  # always tried in two processes first
     size = path.stat().st_size
-    (half_lo, half_end), *fallback = ranges
+    (lo, half_end), *fallback = ranges
     assert half_end < size
-    assert fallback == [(half_lo, size)]  # then the whole block in one process
+    assert fallback == ([] if two_halves_fit else [(lo, size)])
 
 
 def test_two_processes_name_the_bad_line_in_the_childs_half(tmp_path, two_processes):
