@@ -363,6 +363,7 @@ _name_part = st.one_of(
 _entry_name = st.lists(_name_part, min_size=1, max_size=40).map("/".join)
 
 
+@pytest.mark.slow
 @FUZZ_UPLOADS
 @given(names=st.lists(_entry_name, max_size=6))
 def test_any_archive_names_are_stored_safely_or_refused_whole(staff_client, settings, names):

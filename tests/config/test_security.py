@@ -23,6 +23,7 @@ def empty_cache():
     cache.clear()
 
 
+@pytest.mark.slow
 def test_check_deploy_is_clean_with_production_settings(tmp_path):
     env = {
         k: v

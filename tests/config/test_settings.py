@@ -24,18 +24,21 @@ def _settings_in_subprocess(env: dict[str, str], expression: str) -> subprocess.
     )
 
 
+@pytest.mark.slow
 def test_secret_key_is_required_when_debug_is_off():
     result = _settings_in_subprocess({}, "settings.DEBUG")
     assert result.returncode != 0
     assert "SECRET_KEY must be set" in result.stderr
 
 
+@pytest.mark.slow
 def test_debug_runs_without_a_secret_key():
     result = _settings_in_subprocess({"DJANGO_DEBUG": "1"}, "settings.DEBUG")
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "True"
 
 
+@pytest.mark.slow
 def test_default_database_is_sqlite_in_var_with_wal_and_immediate_transactions(tmp_path):
     result = _settings_in_subprocess(
         {"DJANGO_DEBUG": "1", "GESTURELAB_VAR_DIR": str(tmp_path)},
@@ -47,6 +50,7 @@ def test_default_database_is_sqlite_in_var_with_wal_and_immediate_transactions(t
     assert "journal_mode=WAL" in result.stdout and "'timeout': 20" in result.stdout
 
 
+@pytest.mark.slow
 def test_database_url_selects_postgresql():
     result = _settings_in_subprocess(
         {"DJANGO_DEBUG": "1", "DATABASE_URL": "postgres://u:p@db.example:5433/lab"},
@@ -68,6 +72,7 @@ def test_sqlite_connection_runs_in_wal_mode():
     assert mode == "wal"
 
 
+@pytest.mark.slow
 def test_media_root_comes_from_the_environment(tmp_path):
     result = _settings_in_subprocess(
         {"DJANGO_DEBUG": "1", "MEDIA_ROOT": str(tmp_path / "m")}, "settings.MEDIA_ROOT"
@@ -76,6 +81,7 @@ def test_media_root_comes_from_the_environment(tmp_path):
     assert result.stdout.strip() == str(tmp_path / "m")
 
 
+@pytest.mark.slow
 def test_production_settings_are_https_only():
     result = _settings_in_subprocess(
         {"SECRET_KEY": "x" * 50},
@@ -85,6 +91,7 @@ def test_production_settings_are_https_only():
     assert result.stdout.strip() == "True True 3600"
 
 
+@pytest.mark.slow
 def test_participant_throttle_limits_come_from_the_environment():
     limits = "__import__('studies.throttle', fromlist=['_limit'])._limit"
     expression = f"{limits}('start'), {limits}('participant')"

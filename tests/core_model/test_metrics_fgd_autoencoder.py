@@ -46,6 +46,7 @@ def ae_dir(takes, tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_cli_writes_an_ae_folder(ae_dir, takes):
     manifest = json.loads((ae_dir / "autoencoder.json").read_text())
     assert manifest["layout"]["kind"] == "beat141"
@@ -72,6 +73,7 @@ def test_cli_reports_an_empty_folder(tmp_path, capsys):
     assert not (tmp_path / "ae").exists()
 
 
+@pytest.mark.slow
 def test_extractor_features(ae_dir, takes):
     from core_model.fgd import FeatureExtractor
     from core_model.fgd.data import ChannelLayout, motion_frames, windows
@@ -105,6 +107,7 @@ def test_extractor_features(ae_dir, takes):
         extractor.features(bad)
 
 
+@pytest.mark.slow
 def test_extractor_refuses_a_missing_or_foreign_motion(ae_dir, tmp_path):
     from core_model.fgd import FeatureExtractor
 
@@ -133,6 +136,7 @@ def small_skeleton_motion(n_frames: int, seed: int = 0) -> BvhMotion:
     )
 
 
+@pytest.mark.slow
 def test_non_beat_skeleton_trains_on_all_rotation_channels(tmp_path):
     from core_model.fgd import FeatureExtractor
     from core_model.fgd.train import train_autoencoder
@@ -246,6 +250,7 @@ def test_cli_static_filter_is_recorded(tmp_path, capsys):
     assert "7 static windows dropped (frozen filter)" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_metrics_and_fgd_do_not_import_torch():
     code = (
         "import sys\n"
@@ -258,6 +263,7 @@ def test_metrics_and_fgd_do_not_import_torch():
     assert result.returncode == 0, result.stderr
 
 
+@pytest.mark.slow
 def test_service_reports_fgd_with_an_extractor(ae_dir, takes):
     from core_model.fgd import FeatureExtractor
     from core_model.metrics.service import take_metrics

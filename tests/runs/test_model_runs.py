@@ -31,6 +31,7 @@ def _run(project, emotion, capture, **options) -> ModelRun:
     return run
 
 
+@pytest.mark.slow
 def test_a_run_snapshots_the_labels_trains_and_becomes_active(
     labelled, django_capture_on_commit_callbacks
 ):
@@ -67,6 +68,7 @@ def test_a_run_snapshots_the_labels_trains_and_becomes_active(
     assert run.metrics["beat_align_beat2022"] is None
 
 
+@pytest.mark.slow
 def test_a_failed_run_records_its_error_and_keeps_the_active_run(
     labelled, django_capture_on_commit_callbacks, monkeypatch
 ):
@@ -85,6 +87,7 @@ def test_a_failed_run_records_its_error_and_keeps_the_active_run(
         model_run_activate(run=bad)
 
 
+@pytest.mark.slow
 def test_fine_tuning_starts_from_the_active_run(labelled, django_capture_on_commit_callbacks):
     semantic, emotion = labelled
     first = _run(semantic, emotion, django_capture_on_commit_callbacks, epochs=1)
@@ -96,6 +99,7 @@ def test_fine_tuning_starts_from_the_active_run(labelled, django_capture_on_comm
     assert not first.is_active and ModelRun.objects.get(pk=second.pk).is_active
 
 
+@pytest.mark.slow
 def test_run_pages_for_staff_only(labelled, client, django_capture_on_commit_callbacks):
     semantic, emotion = labelled
     client.force_login(make_rater("r", semantic))
@@ -114,6 +118,7 @@ def test_run_pages_for_staff_only(labelled, client, django_capture_on_commit_cal
     assert progress["status"] == "done"
 
 
+@pytest.mark.slow
 def test_the_run_page_states_its_data_directions_and_curves(
     labelled, client, django_capture_on_commit_callbacks
 ):
@@ -166,6 +171,7 @@ def _download(response) -> bytes:
     return b"".join(response.streaming_content)
 
 
+@pytest.mark.slow
 def test_a_run_evaluated_at_its_best_epoch_can_be_evaluated_at_its_last_epoch_too(
     labelled, client, django_capture_on_commit_callbacks, training_loss_rising
 ):
@@ -217,6 +223,7 @@ def test_a_run_evaluated_at_its_best_epoch_can_be_evaluated_at_its_last_epoch_to
     assert client.get(f"/runs/{run.pk}/test/selected/{stem}x.bvh").status_code == 404
 
 
+@pytest.mark.slow
 def test_a_run_whose_selected_checkpoint_is_its_last_is_not_evaluated_twice(
     labelled, django_capture_on_commit_callbacks
 ):
@@ -229,6 +236,7 @@ def test_a_run_whose_selected_checkpoint_is_its_last_is_not_evaluated_twice(
     assert not run.evaluations.exists()
 
 
+@pytest.mark.slow
 def test_a_take_without_semantic_labels_is_listed_as_skipped_and_still_counts_for_fgd(
     labelled, client, django_capture_on_commit_callbacks, tmp_path
 ):

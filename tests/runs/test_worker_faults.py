@@ -118,6 +118,7 @@ def test_staff_recover_a_stale_run_from_its_page(project, active, client, monkey
     assert run.status == "queued" and len(run.interruptions) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.django_db
 def test_a_run_whose_worker_stopped_after_the_last_epoch_resumes_straight_to_evaluation(
     demo_dir, active, django_capture_on_commit_callbacks

@@ -419,6 +419,7 @@ def _simulated_clips(rng, n_clips, k, rho, rater_sd=0.5, noise_sd=1.0):
     return participant, stimulus, value, metric, true_r
 
 
+@pytest.mark.slow
 def test_two_way_bootstrap_covers_the_true_correlation():
     rng = np.random.default_rng(13)
     covered = {"pearson": 0, "spearman": 0}

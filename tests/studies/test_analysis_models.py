@@ -258,6 +258,7 @@ def _rejections(datasets, key, n_boot=200):
     return hits / defined
 
 
+@pytest.mark.slow
 def test_within_method_test_keeps_its_size_when_methods_are_a_sample():
     # No association within methods; each study draws fresh method offsets for the metric and
     # the ratings, so the 4 method points line up by chance. The within-method test stays at α
@@ -269,6 +270,7 @@ def test_within_method_test_keeps_its_size_when_methods_are_a_sample():
     assert _rejections(datasets, "pooled") > 0.2
 
 
+@pytest.mark.slow
 def test_pooled_test_keeps_its_size_when_the_methods_are_fixed_and_unrelated():
     # Fixed methods whose quality and metric offsets are orthogonal: the pooled ρ is 0.
     rng = np.random.default_rng(23)

@@ -33,6 +33,7 @@ def piloted(label_project):
     return study, out.getvalue()
 
 
+@pytest.mark.slow
 def test_bots_walk_the_flow_and_the_report_ranks_ground_truth_above_the_mean_pose(
     piloted, tmp_path
 ):
@@ -93,6 +94,7 @@ def test_bots_walk_the_flow_and_the_report_ranks_ground_truth_above_the_mean_pos
     assert all(1 <= int(r["value"]) <= 5 for r in rows)
 
 
+@pytest.mark.slow
 def test_the_command_and_the_page_give_the_same_numbers(piloted, client):
     from tests.annotator.factories import make_rater
 

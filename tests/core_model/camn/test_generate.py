@@ -111,6 +111,7 @@ def test_windows_are_seeded_with_the_last_generated_frames_and_cross_faded():
     assert (out[124:, 0] == 5).all() and out.shape == (150, 141)
 
 
+@pytest.mark.slow
 def test_a_two_minute_take_keeps_moving_to_the_end(tmp_path):
     """Chained windows keep moving (the reference is reported to freeze after ~30 s, issue #63)."""
     make_demo_data(tmp_path, takes=1, seconds=120.0, seed=3, raters=1)
@@ -130,6 +131,7 @@ def test_a_two_minute_take_keeps_moving_to_the_end(tmp_path):
     assert (np.abs(np.diff(motion[-450:], axis=0)).max(axis=1) > 0).all()
 
 
+@pytest.mark.slow
 def test_cli_generates_a_bvh_on_the_takes_skeleton(tiny_run, beat_folder, tmp_path, capsys):
     from core_model.camn.__main__ import main
 

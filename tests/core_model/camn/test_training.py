@@ -37,6 +37,7 @@ def windows(beat_folder, tmp_path_factory):
     return config, data.windows("train", config)
 
 
+@pytest.mark.slow
 def test_discriminator_trains_only_when_adversarial(windows):
     config, train_windows = windows
     torch.manual_seed(0)
@@ -116,6 +117,7 @@ def test_seed_input_flags_the_seed_frames():
     assert seed[:, :4, 141].eq(1).all() and seed[:, 4:].eq(0).all()
 
 
+@pytest.mark.slow
 def test_cli_run_writes_checkpoints_history_and_plot(tiny_run):
     assert sorted(p.name for p in (tiny_run / "checkpoints").iterdir()) == [
         "epoch_0001.pt",
@@ -181,6 +183,7 @@ def test_resume_continues_at_the_next_epoch_with_the_optimizer_state(
     assert after["vocabulary"] == before["vocabulary"]
 
 
+@pytest.mark.slow
 def test_init_fine_tunes_and_progress_callback(tiny_run, beat_folder, tmp_path):
     events = []
     summary = train(
@@ -208,6 +211,7 @@ def test_init_fine_tunes_and_progress_callback(tiny_run, beat_folder, tmp_path):
     assert torch.equal(fine["normalisation"]["mean"], best["normalisation"]["mean"])
 
 
+@pytest.mark.slow
 def test_progress_callback_can_stop_a_run(beat_folder, tmp_path, tiny_run):
     def stop(event):
         if event["event"] == "epoch":
@@ -228,6 +232,7 @@ def test_progress_callback_can_stop_a_run(beat_folder, tmp_path, tiny_run):
     assert latest_checkpoint(tmp_path / "stopped").name == "epoch_0001.pt"
 
 
+@pytest.mark.slow
 def test_static_filter_option_reaches_the_run_and_its_autoencoder(beat_folder, tmp_path, tiny_run):
     from core_model.camn.__main__ import main
 
