@@ -70,6 +70,7 @@ def _post(client, study, take, run, **fields):
     return client.post(reverse("studies:stimulus_add", args=[study.slug]), {**data, **fields})
 
 
+@pytest.mark.slow
 def test_the_page_queues_the_generation_and_the_worker_makes_the_stimulus(
     staff_client, draft, trained, label_project, django_capture_on_commit_callbacks, monkeypatch
 ):

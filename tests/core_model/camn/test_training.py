@@ -65,6 +65,7 @@ def test_discriminator_trains_only_when_adversarial(windows):
     assert _changed(d_before, discriminator)
 
 
+@pytest.mark.slow
 def test_discriminator_sees_generated_windows_alone_in_both_steps(windows):
     """Its train-mode logits of the generated batch are the same in the D and the G step.
 
@@ -161,6 +162,7 @@ def test_cli_run_writes_checkpoints_history_and_plot(tiny_run):
     assert one["d_optimizer"]["state"] == {} and two["d_optimizer"]["state"]
 
 
+@pytest.mark.slow
 def test_resume_continues_at_the_next_epoch_with_the_optimizer_state(
     tiny_run, tmp_path, beat_folder
 ):
