@@ -61,11 +61,17 @@ bench: deps
 lint: test-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	# Types of the services and selectors (pyproject [tool.mypy]); the settings load in debug
+	# mode only so that no SECRET_KEY is needed to read the models.
+	DJANGO_DEBUG=1 $(VENV)/bin/mypy
 	$(VENV)/bin/lint-imports
+	npm run --silent lint:js
+	npm run --silent types:js
 
 format: test-deps
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
+	npm run --silent format:js
 
 clean:
 	rm -rf $(VENV) node_modules var/static

@@ -11,6 +11,7 @@ from django.db import models
 from django.db.models import Q
 
 from common.worker_recovery import WorkerExecution
+from core_model.formats import EMOTION_CLASS_MAX, SEM_LEVEL_MAX
 
 
 def take_upload_path(instance: TakeFile, filename: str) -> str:
@@ -85,7 +86,6 @@ class Word(models.Model):
     text = models.CharField(max_length=200)
 
     class Meta:
-        ordering = ["take", "index"]
         constraints = [models.UniqueConstraint(fields=["take", "index"], name="one_word_per_index")]
 
     def __str__(self) -> str:
@@ -115,7 +115,7 @@ class AnnotationProject(models.Model):
         null=True,
         blank=True,
         default=2,
-        validators=[MaxValueValidator(10)],
+        validators=[MaxValueValidator(SEM_LEVEL_MAX)],
         help_text="Semantic segments of this level or higher need a keyword; empty = never.",
     )
     allow_overlaps = models.BooleanField(
@@ -178,23 +178,11 @@ class ImportJob(WorkerExecution):
     """A browser upload of takes, imported by the task worker with progress; a job whose
     worker was killed is resumed (services.import_jobs_recover)."""
 
-    class Status(models.TextChoices):
-        QUEUED = "queued", "Queued"
-        RUNNING = "running", "Running"
-        DONE = "done", "Done"
-        FAILED = "failed", "Failed"
-
     project = models.ForeignKey(AnnotationProject, on_delete=models.CASCADE, related_name="imports")
-    created_by = models.ForeignKey(settings.AUTH_USER_MODEL, on_delete=models.SET_NULL, null=True)
     upload_dir = models.CharField(max_length=500)
-    status = models.CharField(max_length=20, choices=Status.choices, default=Status.QUEUED)
     total = models.PositiveIntegerField(default=0)
     done = models.PositiveIntegerField(default=0)
     report = models.JSONField(default=list, blank=True)
-    error = models.TextField(blank=True)
-    created_at = models.DateTimeField(auto_now_add=True)
-    started_at = models.DateTimeField(null=True, blank=True)
-    finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
         ordering = ["-created_at"]
@@ -232,7 +220,6 @@ class Assignment(models.Model):
     submitted_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["project", "take", "started_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["project", "take", "rater"], name="one_assignment_per_rater_and_take"
@@ -258,11 +245,11 @@ class Segment(models.Model):
     end = models.FloatField()
     related = models.BooleanField(null=True, blank=True)
     level = models.PositiveSmallIntegerField(
-        null=True, blank=True, validators=[MaxValueValidator(10)]
+        null=True, blank=True, validators=[MaxValueValidator(SEM_LEVEL_MAX)]
     )
     flag = models.CharField(max_length=10, choices=Flag.choices, default="", blank=True)
     emotion = models.PositiveSmallIntegerField(
-        null=True, blank=True, validators=[MaxValueValidator(7)]
+        null=True, blank=True, validators=[MaxValueValidator(EMOTION_CLASS_MAX)]
     )
     keywords = models.ManyToManyField(Word, blank=True, related_name="segments")
     version = models.PositiveIntegerField(default=1)
@@ -271,7 +258,6 @@ class Segment(models.Model):
     updated_at = models.DateTimeField(auto_now=True)
 
     class Meta:
-        ordering = ["assignment", "start", "end"]
         indexes = [models.Index(fields=["assignment", "deleted", "start"])]
 
     def __str__(self) -> str:

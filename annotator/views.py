@@ -21,36 +21,37 @@ from django.urls import reverse
 from django.views.decorators.http import require_POST
 
 from annotator import selectors
-from annotator.assignment import (
-    assignment_gold_start,
-    assignment_next,
-    assignment_reassign,
-    assignment_release,
-    assignment_reopen,
-    project_take_gold_set,
-)
 from annotator.forms import RaterInviteForm, TakeUploadForm
-from annotator.label_export import ExportError, labels_export
 from annotator.models import AnnotationProject, Assignment, ImportJob, TakeFile
-from annotator.onboarding import rater_join, raters_invite
-from annotator.project_agreement import (
+from annotator.selectors import project_annotations
+from annotator.selectors.agreement import (
     DEFAULT_RESAMPLES,
     counts_text,
     interval_text,
     project_agreement_report_cached,
 )
-from annotator.ratings import project_ratings
-from annotator.segments import AssignmentReadOnly
 from annotator.services import (
+    AssignmentReadOnly,
+    ExportError,
+    assignment_gold_start,
+    assignment_next,
+    assignment_reassign,
+    assignment_release,
+    assignment_reopen,
     import_job_create,
     import_jobs_recover,
+    labels_export,
     project_annotators_add,
     project_get_or_create,
+    project_take_gold_set,
+    rater_join,
+    raters_invite,
 )
 from annotator.uploads import UploadError, upload_extract_zip, upload_paths, upload_store_files
 from common.http_ranges import ranged_file_response
 from common.spreadsheet import csv_writer
 from common.worker_recovery import execution_is_stale
+from core_model.formats import BEAT_LABEL_FPS
 from core_model.labels import fusion
 from core_model.plots import svg as plots
 
@@ -187,7 +188,9 @@ def tool(request: HttpRequest, assignment_id: int) -> HttpResponse:
     assignment = selectors.assignment_visible_to(request.user, assignment_id)
     if assignment is None:
         raise Http404("no such assignment")
-    read_only = assignment.rater_id != request.user.pk or assignment.status == "submitted"
+    read_only = (
+        assignment.rater_id != request.user.pk or assignment.status == Assignment.Status.SUBMITTED
+    )
     config = {
         "assignment_id": assignment.pk,
         "api_base": "/api/",
@@ -292,7 +295,7 @@ def labels_download(request: HttpRequest, slug: str) -> HttpResponse:
     mode = request.GET.get("mode", "product")
     with_media = request.GET.get("with_media") == "1"
     try:
-        fps = float(request.GET.get("fps", "15"))
+        fps = float(request.GET.get("fps", str(BEAT_LABEL_FPS)))
     except ValueError:
         return HttpResponse("fps must be a number", status=400)
     Path(settings.VAR_DIR).mkdir(parents=True, exist_ok=True)
@@ -369,7 +372,7 @@ def project_agreement(request: HttpRequest, slug: str) -> HttpResponse:
 def take_agreement(request: HttpRequest, slug: str, stem: str) -> HttpResponse:
     project = get_object_or_404(AnnotationProject, slug=slug)
     take = get_object_or_404(project.takes, stem=stem)
-    (ratings,) = project_ratings(project, take=take)
+    (ratings,) = project_annotations(project, take=take)
     if project.kind == AnnotationProject.Kind.SEMANTIC:
         fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames).score
     else:
@@ -382,7 +385,7 @@ def take_agreement(request: HttpRequest, slug: str, stem: str) -> HttpResponse:
         duration=take.duration,
         raters=rows,
         fused=fused if ratings.raters else None,
-        fps=15.0,
+        fps=BEAT_LABEL_FPS,
         kind=project.kind,
     )
     report = project_agreement_report_cached(project, resamples=0)

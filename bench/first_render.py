@@ -5,7 +5,7 @@
 Builds a realistic take in a temporary GESTURELAB_VAR_DIR: `make_demo_data` (one 600 s BEAT
 take: 120 fps BVH, 16 kHz WAV, TextGrid words) imported with `manage.py import_takes` (which
 prepares the 30 fps playback motion), and a rater's assignment with 200 segments written
-through `annotator.segments.segment_put` (levels, flags, keywords on the words they cover).
+through `annotator.services.segments.segment_put` (levels, flags, keywords on the words they cover).
 The deployment server (gunicorn, debug off, static files collected and served by WhiteNoise)
 runs on a loopback port; Debian's Chromium opens `/annotate/<id>/` logged in as the rater.
 
@@ -43,8 +43,8 @@ PY = sys.executable
 sys.path.insert(0, str(REPO))
 from bench._client import manage, server_env, site_prepare  # noqa: E402
 from scripts.devserver import (  # noqa: E402
-    CHROMIUM,
     CHROMIUM_ARGS,
+    chromium_path,
     free_port,
     stop_server,
     wait_until_listening,
@@ -60,9 +60,9 @@ import django
 django.setup()
 import numpy as np
 from django.contrib.auth import get_user_model
-from annotator.assignment import assignment_next
+from annotator.services.assignments import assignment_next
 from annotator.models import AnnotationProject, Word
-from annotator.segments import SegmentData, segment_put
+from annotator.services.segments import SegmentData, segment_put
 from annotator.services import project_annotators_add
 
 project = AnnotationProject.objects.get(slug="first-render")
@@ -279,9 +279,10 @@ def main() -> None:
     parser.add_argument("--segments", type=int, default=200)
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder")
     args = parser.parse_args()
-    if not shutil.which(CHROMIUM):
+    chromium = chromium_path()
+    if not shutil.which(chromium):
         sys.exit(
-            f"{CHROMIUM} is missing: `scripts/install-system-packages.sh chromium` installs it"
+            f"{chromium} is missing: `scripts/install-system-packages.sh chromium` installs it"
         )
     os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"
     from playwright.sync_api import sync_playwright
@@ -309,7 +310,7 @@ def main() -> None:
         base = f"http://127.0.0.1:{port}"
         url = f"{base}/annotate/{info['assignment']}/"
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            browser = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             try:
                 context = browser.new_context(viewport=VIEWPORT)
                 context.add_init_script(PROBE)

@@ -24,7 +24,7 @@ from django.urls import reverse
 from django.utils import timezone
 
 from studies.models import Participant, Study, Trial
-from studies.participation import trial_questions
+from studies.services import trial_questions
 
 # Hidden quality of each stimulus kind as a share of the scale (0 = lowest, 1 = highest).
 DEFAULT_QUALITY = {
@@ -121,7 +121,7 @@ class Bot:
         if response.status_code != 302:
             return BotResult(None, f"refused ({response.status_code})")
         participant = Participant.objects.get(study=self.study, external_id=pid)
-        result = BotResult(participant, "active")
+        result = BotResult(participant, Participant.Status.ACTIVE)
         token = participant.token
         url = response["Location"]
         for _ in range(_MAX_STEPS):
@@ -156,7 +156,7 @@ class Bot:
                 )
                 _watch_instantly(trial)
                 self._post(
-                    reverse("studies:trial_played", args=[token, seq]),
+                    reverse("participate:trial_played", args=[token, seq]),
                     {"play_seconds": f"{trial.stimulus.duration:.3f}"},
                 )
                 answers = {}

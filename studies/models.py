@@ -1,4 +1,4 @@
-"""Likert user studies on generated clips (DESIGN §8): studies, questions, stimuli, participants."""
+"""Likert user studies on generated clips (docs/design/studies.md): studies, questions, stimuli, participants."""
 
 from __future__ import annotations
 
@@ -127,7 +127,6 @@ class Question(models.Model):
     order = models.PositiveSmallIntegerField(default=0)
 
     class Meta:
-        ordering = ["study", "order", "pk"]
         constraints = [
             models.UniqueConstraint(fields=["study", "key"], name="question_key_once_per_study")
         ]
@@ -181,7 +180,6 @@ class Stimulus(models.Model):
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:
-        ordering = ["study", "source_segment", "method"]
         verbose_name_plural = "stimuli"
         constraints = [
             models.UniqueConstraint(
@@ -221,19 +219,11 @@ class StimulusGeneration(WorkerExecution):
     source_segment = models.CharField(max_length=250)
     status = models.CharField(max_length=20, choices=Status.choices, default=Status.QUEUED)
     progress = models.CharField(max_length=200, blank=True)
-    error = models.TextField(blank=True)
     stimulus = models.OneToOneField(
         Stimulus, null=True, blank=True, on_delete=models.SET_NULL, related_name="generation"
     )
-    created_by = models.ForeignKey(
-        settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
-    )
-    created_at = models.DateTimeField(auto_now_add=True)
-    started_at = models.DateTimeField(null=True, blank=True)
-    finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["study", "created_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["study", "method", "source_segment"],
@@ -300,7 +290,6 @@ class Participant(models.Model):
     last_seen_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["study", "started_at"]
         constraints = [
             models.UniqueConstraint(
                 fields=["study", "external_id"],
@@ -336,7 +325,6 @@ class Trial(models.Model):
     rated_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:
-        ordering = ["participant", "seq"]
         constraints = [
             models.UniqueConstraint(fields=["participant", "seq"], name="trial_seq_once"),
             models.UniqueConstraint(
@@ -358,7 +346,6 @@ class Rating(models.Model):
     created_at = models.DateTimeField(auto_now_add=True)
 
     class Meta:
-        ordering = ["trial", "question"]
         constraints = [
             models.UniqueConstraint(fields=["trial", "question"], name="one_rating_per_question")
         ]

@@ -1,34 +1,27 @@
+// @ts-check
 // The side panel: the selected segment's labels (semantic: related, level as type × intensity
 // with BEAT's labels, flag, keywords picked by clicking the transcript's words near the
 // segment; emotion: one of the classes), the list of segments, and Submit.
 
+import { button, h } from "../dom.js";
 import { formatTime } from "../timeline/viewport.js";
-import { GRADED_TYPES, INTENSITIES } from "./labels.js";
 
 export const KEYWORD_CONTEXT_S = 2;
 
-function h(tag, attrs = {}, ...children) {
-  const node = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v == null || v === false) continue;
-    if (k === "className") node.className = v;
-    else if (k === "dataset") Object.assign(node.dataset, v);
-    else if (k.startsWith("on")) node.addEventListener(k.slice(2), v);
-    else if (v === true) node.setAttribute(k, "");
-    else node.setAttribute(k, v);
-  }
-  for (const c of children.flat()) if (c != null) node.append(c);
-  return node;
-}
-
-/** Buttons that do not take the keyboard focus, so the tool's keys keep working after a click. */
-function button(label, attrs = {}) {
-  const b = h("button", { type: "button", ...attrs }, label);
-  b.addEventListener("mousedown", (e) => e.preventDefault());
-  return b;
-}
+/**
+ * @typedef {import("./state.js").Segment} Segment
+ * @typedef {{ index: number, start: number, end: number, text?: string }} Word
+ */
 
 export class Panel {
+  /**
+   * @param {{
+   *   container: HTMLElement, state: import("./state.js").AnnotationState, labels: import("./labels.js").Labels,
+   *   kind: string, words: Word[], project: any, readOnly: boolean,
+   *   edit: <T>(fn: () => T) => T | undefined, seek: (t: number, until?: number | null) => void,
+   *   onSubmit: () => unknown, onFill: () => unknown,
+   * }} options
+   */
   constructor({ container, state, labels, kind, words, project, readOnly, edit, seek, onSubmit, onFill }) {
     this.container = container;
     this.state = state;
@@ -54,11 +47,13 @@ export class Panel {
     this.render();
   }
 
+  /** @param {Segment} s */
   needsKeywords(s) {
     const from = this.project.keywords_required_from_level;
     return this.kind === "semantic" && from != null && s.level != null && s.level >= from && !s.keywords.length;
   }
 
+  /** @param {Segment} s */
   describe(s) {
     if (!s) return "";
     const label = this.kind === "emotion" ? this.labels.emotionName(s.emotion) : this.labels.levelName(s.level);
@@ -116,8 +111,9 @@ export class Panel {
     }
   }
 
+  /** @param {Segment} s */
   _timeRow(s) {
-    const input = (edge) => {
+    const input = (/** @type {"start" | "end"} */ edge) => {
       const field = h("input", {
         type: "number",
         step: "0.001",
@@ -146,15 +142,19 @@ export class Panel {
     );
   }
 
+  /**
+   * @param {HTMLElement} box
+   * @param {Segment} s
+   */
   _semantic(box, s) {
     const related = h(
       "fieldset",
       { className: "seg-related" },
       h("legend", {}, "Semantically related to the speech? ", h("kbd", {}, "r")),
-      ...[
+      .../** @type {[boolean, string][]} */ ([
         [true, "Yes"],
         [false, "No"],
-      ].map(([value, text]) =>
+      ]).map(([value, text]) =>
         button(text, {
           className: "choice",
           "aria-pressed": String(s.related === value),
@@ -168,9 +168,14 @@ export class Panel {
 
     const current = this.labels.level(s.level);
     const grid = h("table", { className: "seg-levels" });
-    const head = h("tr", {}, h("th", {}, ""), ...INTENSITIES.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))));
+    const head = h(
+      "tr",
+      {},
+      h("th", {}, ""),
+      ...this.labels.intensities.map((i, n) => h("th", {}, `${i} `, h("kbd", {}, String(n + 1)))),
+    );
     grid.append(head);
-    const levelButton = (level, keyHint) => {
+    const levelButton = (/** @type {number | null} */ level, /** @type {string} */ keyHint) => {
       const l = this.labels.level(level);
       if (!l) return h("td");
       return h(
@@ -188,7 +193,7 @@ export class Panel {
     };
     const none = this.labels.levelFor("none");
     const beat = this.labels.levelFor("beat");
-    const wide = (cell) => {
+    const wide = (/** @type {HTMLElement & { colSpan?: number }} */ cell) => {
       cell.colSpan = 3;
       return cell;
     };
@@ -196,14 +201,15 @@ export class Panel {
       h("tr", {}, h("th", {}, "none ", h("kbd", {}, "0")), wide(levelButton(none, "0"))),
       h("tr", {}, h("th", {}, "beat ", h("kbd", {}, "b")), wide(levelButton(beat, "b"))),
     );
+    /** @type {Record<string, string>} */
     const typeKey = { deictic: "d", iconic: "i", metaphoric: "m" };
-    for (const type of GRADED_TYPES) {
+    for (const type of this.labels.gradedTypes) {
       grid.append(
         h(
           "tr",
           {},
           h("th", {}, `${type} `, h("kbd", {}, typeKey[type])),
-          ...INTENSITIES.map((intensity, n) =>
+          ...this.labels.intensities.map((intensity, n) =>
             levelButton(this.labels.levelFor(type, intensity), `${typeKey[type]} ${n + 1}`),
           ),
         ),
@@ -217,11 +223,7 @@ export class Panel {
           "p",
           { className: "level-now" },
           "Level: ",
-          h(
-            "strong",
-            { id: "level-now" },
-            current ? `${current.level} · ${current.label}` : "not set",
-          ),
+          h("strong", { id: "level-now" }, current ? `${current.level} · ${current.label}` : "not set"),
           this.intensityHint ? h("span", { className: "hint" }, ` (next type: ${this.intensityHint})`) : null,
         ),
         grid,
@@ -246,11 +248,10 @@ export class Panel {
     box.append(this._keywords(s));
   }
 
+  /** @param {Segment} s */
   _keywords(s) {
     const chosen = new Set(s.keywords);
-    const near = this.words.filter(
-      (w) => w.end >= s.start - KEYWORD_CONTEXT_S && w.start <= s.end + KEYWORD_CONTEXT_S,
-    );
+    const near = this.words.filter((w) => w.end >= s.start - KEYWORD_CONTEXT_S && w.start <= s.end + KEYWORD_CONTEXT_S);
     const chips = near.map((w) => {
       const inside = w.end > s.start && w.start < s.end;
       return button(w.text, {
@@ -290,13 +291,26 @@ export class Panel {
     return h(
       "div",
       { className: "seg-keywords" },
-      h("h3", {}, `Keywords (${chosen.size})`, h("span", { className: "hint" }, ` — words within ±${KEYWORD_CONTEXT_S} s; k toggles the word at the playhead`)),
+      h(
+        "h3",
+        {},
+        `Keywords (${chosen.size})`,
+        h("span", { className: "hint" }, ` — words within ±${KEYWORD_CONTEXT_S} s; k toggles the word at the playhead`),
+      ),
       warn,
       unrelatedHigh,
-      h("div", { className: "chips", id: "keyword-chips" }, chips.length ? chips : h("span", { className: "hint" }, "No words near this segment.")),
+      h(
+        "div",
+        { className: "chips", id: "keyword-chips" },
+        chips.length ? chips : h("span", { className: "hint" }, "No words near this segment."),
+      ),
     );
   }
 
+  /**
+   * @param {string} id
+   * @param {number} index
+   */
   toggleKeyword(id, index) {
     const s = this.state.get(id);
     if (!s) return;
@@ -306,6 +320,10 @@ export class Panel {
     this.edit(() => this.state.update(id, { keywords: [...set] }, { label: "keyword" }));
   }
 
+  /**
+   * @param {HTMLElement} box
+   * @param {Segment} s
+   */
   _emotion(box, s) {
     box.append(
       h(
@@ -340,7 +358,7 @@ export class Panel {
     }
     box.append(header);
     const table = h("table", { className: "seg-list", id: "segment-list" });
-    list.forEach((s, i) => {
+    list.forEach((/** @type {Segment} */ s, /** @type {number} */ i) => {
       const label = this.kind === "emotion" ? this.labels.emotionName(s.emotion) : this.labels.levelName(s.level);
       const colour = this.kind === "emotion" ? this.labels.emotionColour(s.emotion) : this.labels.levelColour(s.level);
       const row = h(
@@ -383,6 +401,10 @@ export class Panel {
     this.submitBox.append(this.submitButton, this.problemsBox);
   }
 
+  /**
+   * @param {any[]} problems
+   * @param {string} [message]
+   */
   showProblems(problems, message = "") {
     this.problemsBox.replaceChildren();
     if (!problems.length && !message) return;

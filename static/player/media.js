@@ -1,3 +1,4 @@
+// @ts-check
 // The audio element that is the tool's clock.
 //
 // Chromium can only seek a media element freely when the server answers byte-range requests
@@ -5,6 +6,10 @@
 // element can stream the URL itself; a plain 200 means we read that same response as a Blob
 // and play it from an object URL, which always seeks (a 10-minute 16 kHz WAV is ~19 MB).
 
+/**
+ * @param {string} url
+ * @param {{ signal?: AbortSignal }} [options]
+ */
 export async function mediaSource(url, { signal } = {}) {
   const response = await fetch(url, {
     credentials: "same-origin",
@@ -20,6 +25,10 @@ export async function mediaSource(url, { signal } = {}) {
   return { src: URL.createObjectURL(blob), streamed: false, blob };
 }
 
+/**
+ * Return the audio element that is the clock, appended to the container when one is given.
+ * @param {{ src: string, container?: HTMLElement | null }} options
+ */
 export function createClock({ src, container = null }) {
   const audio = document.createElement("audio");
   audio.preload = "auto";
@@ -30,7 +39,12 @@ export function createClock({ src, container = null }) {
   return audio;
 }
 
-/** Resolve once the element knows its duration and can seek (or reject on a media error). */
+/**
+ * Resolve once the element knows its duration and can seek (or reject on a media error).
+ * @template {HTMLMediaElement} M
+ * @param {M} media
+ * @returns {Promise<M>}
+ */
 export function whenReady(media) {
   if (media.readyState >= 1) return Promise.resolve(media);
   return new Promise((resolve, reject) => {

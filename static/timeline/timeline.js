@@ -1,3 +1,4 @@
+// @ts-check
 // The timeline: time ruler, waveform (wavesurfer.js on the precomputed peaks, with the audio
 // element as its media so the file is never decoded), the word tier and the rater's segment
 // row, one time cursor over all of them. Click to seek; wheel or +/- to zoom from the whole take
@@ -7,18 +8,13 @@
 
 import WaveSurfer from "wavesurfer.js";
 
+import { h } from "../dom.js";
 import { Viewport, firstEndingAfter, formatTime, tickStep } from "./viewport.js";
 
 const EDGE_HIT_PX = 6;
 const HEIGHTS = { ruler: 18, wave: 64, words: 30, segments: 44 };
 
-function el(tag, className, parent) {
-  const node = document.createElement(tag);
-  if (className) node.className = className;
-  if (parent) parent.append(node);
-  return node;
-}
-
+/** @param {number[][]} pairs */
 function interleave(pairs) {
   const out = new Float32Array(pairs.length * 2);
   for (let i = 0; i < pairs.length; i += 1) {
@@ -29,6 +25,14 @@ function interleave(pairs) {
 }
 
 export class Timeline {
+  /**
+   * @param {{
+   *   container: HTMLElement, media: HTMLMediaElement, duration: number, peaks: any, words: any[],
+   *   state: import("../annotator/state.js").AnnotationState, labels: import("../annotator/labels.js").Labels,
+   *   kind: string, readOnly?: boolean, frameSeconds?: number, needsKeywords?: (segment: any) => boolean,
+   *   onSeek?: (t: number) => void, onMessage?: (text: string, level?: "info" | "warn" | "error") => void,
+   * }} options
+   */
   constructor({
     container,
     media,
@@ -75,35 +79,39 @@ export class Timeline {
   // --- DOM ---------------------------------------------------------------------------------
 
   _build() {
-    const root = el("div", "tl", this.container);
+    const root = this.container.appendChild(h("div", { className: "tl" }));
     this.root = root;
-    const body = el("div", "tl-body", root);
+    const body = root.appendChild(h("div", { className: "tl-body" }));
     this.body = body;
-    this.rulerCanvas = el("canvas", "tl-ruler", body);
-    this.waveBox = el("div", "tl-wave", body);
-    this.wordsCanvas = el("canvas", "tl-words", body);
-    this.segCanvas = el("canvas", "tl-segments", body);
+    this.rulerCanvas = body.appendChild(h("canvas", { className: "tl-ruler" }));
+    this.waveBox = body.appendChild(h("div", { className: "tl-wave" }));
+    this.wordsCanvas = body.appendChild(h("canvas", { className: "tl-words" }));
+    this.segCanvas = body.appendChild(h("canvas", { className: "tl-segments" }));
     this.segCanvas.setAttribute("aria-label", "segments");
-    for (const [canvas, h] of [
+    /** @type {[HTMLCanvasElement, number][]} */
+    const canvases = [
       [this.rulerCanvas, HEIGHTS.ruler],
       [this.wordsCanvas, HEIGHTS.words],
       [this.segCanvas, HEIGHTS.segments],
-    ]) {
-      canvas.style.height = `${h}px`;
+    ];
+    for (const [canvas, height] of canvases) {
+      canvas.style.height = `${height}px`;
     }
     this.waveBox.style.height = `${HEIGHTS.wave}px`;
-    for (const [label, top] of [
+    /** @type {[string, number][]} */
+    const tiers = [
       ["audio", HEIGHTS.ruler],
       ["words", HEIGHTS.ruler + HEIGHTS.wave],
       [this.kind === "emotion" ? "emotion" : "gestures", HEIGHTS.ruler + HEIGHTS.wave + HEIGHTS.words],
-    ]) {
-      const tag = el("span", "tl-tier-label", body);
+    ];
+    for (const [label, top] of tiers) {
+      const tag = body.appendChild(h("span", { className: "tl-tier-label" }));
       tag.textContent = label;
       tag.style.top = `${top + 1}px`;
     }
-    this.cursor = el("div", "tl-cursor", body);
-    this.scrollbar = el("div", "tl-scroll", root);
-    this.scrollInner = el("div", "tl-scroll-inner", this.scrollbar);
+    this.cursor = body.appendChild(h("div", { className: "tl-cursor" }));
+    this.scrollbar = root.appendChild(h("div", { className: "tl-scroll" }));
+    this.scrollInner = this.scrollbar.appendChild(h("div", { className: "tl-scroll-inner" }));
 
     this.scrollbar.addEventListener("scroll", () => {
       if (this._settingScroll) return;
@@ -119,6 +127,7 @@ export class Timeline {
     body.addEventListener("mousedown", (e) => e.preventDefault());
   }
 
+  /** @param {any} peaks */
   _createWave(peaks) {
     this.peakCount = peaks?.peaks?.length ?? 0;
     const data = this.peakCount ? interleave(peaks.peaks) : new Float32Array([0, 0]);
@@ -158,6 +167,7 @@ export class Timeline {
     this.invalidate();
   }
 
+  /** @param {boolean} zoomChanged */
   _syncWave(zoomChanged) {
     const vp = this.viewport;
     this.scrollInner.style.width = `${vp.totalWidth}px`;
@@ -177,6 +187,10 @@ export class Timeline {
   }
 
   /** Zoom in (+1) or out (−1) around the cursor (or an x position). */
+  /**
+   * @param {number} direction
+   * @param {number | null} [anchorX]
+   */
   zoom(direction, anchorX = null) {
     const vp = this.viewport;
     const x = anchorX ?? Math.min(vp.width, Math.max(0, vp.x(this.time)));
@@ -193,6 +207,10 @@ export class Timeline {
   }
 
   /** Called every animation frame with the clock's time. */
+  /**
+   * @param {number} t
+   * @param {boolean} playing
+   */
   setTime(t, playing) {
     const moved = t !== this.time;
     this.time = t;
@@ -218,11 +236,13 @@ export class Timeline {
     if (this._dirty) this.draw();
   }
 
+  /** @param {number | null} t */
   setPending(t) {
     this.pendingStart = t;
     this.invalidate();
   }
 
+  /** @param {number} t */
   _wordAt(t) {
     const i = firstEndingAfter(this.words, t);
     const w = this.words[i];
@@ -238,6 +258,7 @@ export class Timeline {
     this._drawSegments();
   }
 
+  /** @param {HTMLCanvasElement} canvas */
   _ctx(canvas) {
     const ctx = canvas.getContext("2d");
     ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
@@ -307,6 +328,7 @@ export class Timeline {
     }
   }
 
+  /** @param {import("../annotator/state.js").Segment} s */
   _segmentLabel(s) {
     if (this.kind === "emotion") return this.labels.emotionName(s.emotion);
     let text = s.level == null ? "?" : this.labels.levelName(s.level);
@@ -316,10 +338,9 @@ export class Timeline {
     return text;
   }
 
+  /** @param {import("../annotator/state.js").Segment} s */
   _segmentColour(s) {
-    return this.kind === "emotion"
-      ? this.labels.emotionColour(s.emotion)
-      : this.labels.levelColour(s.level);
+    return this.kind === "emotion" ? this.labels.emotionColour(s.emotion) : this.labels.levelColour(s.level);
   }
 
   _drawSegments() {
@@ -331,7 +352,7 @@ export class Timeline {
     ctx.font = "11px system-ui, sans-serif";
     ctx.textBaseline = "middle";
     const selectedId = this.state.selectedId;
-    const drawOne = (s, selected) => {
+    const drawOne = (/** @type {import("../annotator/state.js").Segment} */ s, /** @type {boolean} */ selected) => {
       let { start, end } = s;
       if (this._drag?.mode === "edge" && this._drag.id === s.id) {
         if (this._drag.edge === "start") start = this._drag.value;
@@ -402,17 +423,23 @@ export class Timeline {
 
   // --- mouse -------------------------------------------------------------------------------
 
+  /** @param {MouseEvent} e */
   _localX(e) {
     return e.clientX - this.body.getBoundingClientRect().left;
   }
 
+  /**
+   * The segment edge (or, failing that, body) under x px.
+   * @param {number} x
+   * @returns {{ segment: import("../annotator/state.js").Segment, edge: import("../annotator/state.js").Edge | null } | null}
+   */
   _hit(x) {
     const vp = this.viewport;
     const list = this.state.sorted();
     const sel = this.state.selected;
     const candidates = sel ? [sel, ...list] : list;
     for (const s of candidates) {
-      for (const edge of ["start", "end"]) {
+      for (const edge of /** @type {const} */ (["start", "end"])) {
         if (Math.abs(vp.x(s[edge]) - x) <= EDGE_HIT_PX) return { segment: s, edge };
       }
     }
@@ -421,6 +448,7 @@ export class Timeline {
     return body ? { segment: body, edge: null } : null;
   }
 
+  /** @param {MouseEvent} e */
   _onHover(e) {
     if (this._drag) return;
     const hit = this._hit(this._localX(e));
@@ -428,6 +456,7 @@ export class Timeline {
       hit?.edge && !this.readOnly ? "ew-resize" : hit ? "pointer" : this.readOnly ? "default" : "crosshair";
   }
 
+  /** @param {WheelEvent} e */
   _onWheel(e) {
     e.preventDefault();
     const vp = this.viewport;
@@ -444,6 +473,7 @@ export class Timeline {
     this.invalidate();
   }
 
+  /** @param {PointerEvent} e */
   _onPointerDown(e) {
     if (e.button !== 0) return;
     const x = this._localX(e);
@@ -468,18 +498,19 @@ export class Timeline {
       return;
     }
     this.segCanvas.setPointerCapture(e.pointerId);
-    const move = (ev) => this._onDragMove(ev);
-    const up = (ev) => {
+    const move = (/** @type {PointerEvent} */ ev) => this._onDragMove(ev);
+    const up = () => {
       this.segCanvas.removeEventListener("pointermove", move);
       this.segCanvas.removeEventListener("pointerup", up);
       this.segCanvas.removeEventListener("pointercancel", up);
-      this._onDragEnd(ev);
+      this._onDragEnd();
     };
     this.segCanvas.addEventListener("pointermove", move);
     this.segCanvas.addEventListener("pointerup", up);
     this.segCanvas.addEventListener("pointercancel", up);
   }
 
+  /** @param {PointerEvent} e */
   _onDragMove(e) {
     const d = this._drag;
     if (!d) return;

@@ -7,9 +7,11 @@ import uuid
 
 import pytest
 from django.test import Client
+from django.urls import reverse
 
-from annotator.assignment import assignment_next
 from annotator.models import Segment
+from annotator.services.assignments import assignment_next
+from core_model.formats import label_vocabulary
 from tests.annotator.factories import make_rater
 
 pytestmark = pytest.mark.django_db
@@ -43,6 +45,9 @@ def test_assignment_detail_has_words_media_labels(working_rater):
         "intensity": "mid",
     }
     assert body["labels"]["emotions"][0]["name"] == "neutral"
+    assert body["labels"]["graded_types"] == ["deictic", "iconic", "metaphoric"]
+    assert body["labels"]["intensities"] == ["low", "mid", "high"]
+    assert body["labels"] == label_vocabulary()
     media = body["take"]["media"]
     for key in ("audio", "playback_motion", "playback_skeleton", "peaks"):
         assert client.get(media[key]).status_code == 200
@@ -262,7 +267,7 @@ def test_my_assignments_lists_only_mine(working_rater):
     assignment_next(project=project, rater=other)
     listed = client.get("/api/assignments").json()
     assert [row["id"] for row in listed] == [assignment.pk]
-    assert listed[0]["url"] == f"/annotate/{assignment.pk}/"
+    assert listed[0]["url"] == reverse("annotator:tool", args=[assignment.pk])
 
 
 def test_heartbeat_renews_the_lease_and_adds_time_spent(working_rater):

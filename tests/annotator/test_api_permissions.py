@@ -8,8 +8,8 @@ import uuid
 import pytest
 from django.test import Client
 
-from annotator.assignment import assignment_next
 from annotator.models import Segment
+from annotator.services.assignments import assignment_next
 from tests.annotator.factories import make_project, make_rater, put_segment
 
 pytestmark = pytest.mark.django_db
@@ -111,7 +111,7 @@ def test_endpoint_answers_each_role_as_the_matrix_says(world, endpoint):
 
 
 def test_every_api_route_is_in_the_matrix():
-    from annotator.api import api
+    from config.api import api
 
     operations = {
         (method, path)

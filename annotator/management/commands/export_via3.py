@@ -7,9 +7,8 @@ from pathlib import Path
 
 from django.core.management.base import BaseCommand, CommandError
 
-from annotator.interchange import via3_export
-from annotator.label_import import LabelImportError
 from annotator.models import AnnotationProject
+from annotator.services import LabelImportError, via3_export
 from core_model.atomic import atomic_file
 
 

@@ -7,9 +7,8 @@ from pathlib import Path
 
 from django.core.management.base import BaseCommand, CommandError
 
-from annotator.interchange import via3_import
-from annotator.label_import import LabelImportError
 from annotator.models import AnnotationProject
+from annotator.services import LabelImportError, via3_import
 
 
 class Command(BaseCommand):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from typing import Any
 
 from django.db.models import Count, Max, Q, QuerySet, Sum
 
@@ -14,9 +15,7 @@ from annotator.models import (
     Take,
     TakeFile,
 )
-
-# Part of the public surface other apps import (annotator's internals are not).
-from annotator.ratings import project_ratings as project_ratings  # noqa: E402
+from annotator.selectors.annotations import segments_as_arrays
 from core_model.labels import fusion
 
 
@@ -30,9 +29,11 @@ def projects_visible_to(user) -> QuerySet[AnnotationProject]:
     return projects.filter(annotators=user)
 
 
-def project_takes(project: AnnotationProject) -> QuerySet[Take]:
+def project_takes(project: AnnotationProject) -> QuerySet[Take, Take]:
     """Return the project's takes with their word counts."""
-    return project.takes.annotate(word_count=Count("words")).order_by("stem")
+    return (
+        Take.objects.filter(projects=project).annotate(word_count=Count("words")).order_by("stem")
+    )
 
 
 # What the annotation tool plays (the API's media URLs): all a rater's browser ever needs. The
@@ -69,7 +70,6 @@ def take_file_for_user(*, user, take_id: int, kind: str) -> TakeFile | None:
 
 def assignment_segment_arrays(assignment: Assignment) -> fusion.Segments:
     """Return an assignment's live segments as fusion arrays (level or emotion, keyword ids)."""
-    from annotator.ratings import segments_as_arrays
 
     rows = list(
         assignment.segments.filter(deleted=False)
@@ -87,7 +87,6 @@ def assignments_visible_to(user) -> QuerySet[Assignment]:
 
 def assignment_visible_to(user, assignment_id: int) -> Assignment | None:
     """Return the assignment if the user is its rater or staff, else None."""
-    # get(), not first(): first() sorts by the default ordering (the joined project and take).
     try:
         return assignments_visible_to(user).get(pk=assignment_id)
     except Assignment.DoesNotExist:
@@ -119,7 +118,7 @@ def project_progress(project: AnnotationProject) -> dict:
     project_takes = project.projecttake_set.select_related(
         "take", "gold_assignment__rater"
     ).order_by("take__stem")
-    rows = []
+    rows: list[dict[str, Any]] = []
     for project_take in project_takes:
         cells = by_take.get(project_take.take_id, {})
         rows.append(
@@ -167,3 +166,26 @@ def project_labels_stamp(project: AnnotationProject) -> str:
     takes = list(project.takes.order_by("pk").values_list("pk", flat=True))
     state = repr((sorted(work.items()), sorted(segments.items()), qualifications, takes))
     return hashlib.sha256(state.encode()).hexdigest()[:20]
+
+
+def _segment_keyword_indices(segment: Segment) -> list[int]:
+    known = getattr(segment, "keyword_indices", None)
+    if known is not None:
+        return known
+    return sorted(word.index for word in segment.keywords.all())
+
+
+def segment_payload(segment: Segment) -> dict:
+    """Return a segment as the API answers it (its keywords as sorted word indices)."""
+    return {
+        "id": segment.pk,
+        "version": segment.version,
+        "start": segment.start,
+        "end": segment.end,
+        "related": segment.related,
+        "level": segment.level,
+        "flag": segment.flag,
+        "emotion": segment.emotion,
+        "keywords": _segment_keyword_indices(segment),
+        "updated_at": segment.updated_at,
+    }

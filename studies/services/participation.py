@@ -9,18 +9,20 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from datetime import timedelta
 from typing import NamedTuple
 
 from django.core.exceptions import ValidationError
 from django.db import IntegrityError, transaction
-from django.db.models import Count, Q, QuerySet
+from django.db.models import QuerySet
 from django.utils import timezone
 
+from common.errors import DomainError
 from common.leases import lease_renewal_due
 from core_model.stats.playlists import Candidate, attention_positions, playlist_build
 from studies.models import Participant, Question, Rating, Study, Trial
+from studies.selectors import stimulus_load
 
 # A clip counts as played through when the browser played this share of it.
 PLAYED_FRACTION = 0.9
@@ -32,29 +34,42 @@ PLAYED_BEYOND_S = 0.5
 PLAY_CLOCK_SLACK_S = 0.5
 
 
-class StudyNotOpen(Exception):
+class StudyNotOpen(DomainError):
     """The study takes no new participants (draft or closed)."""
 
+    status = 409
 
-class DuplicateParticipant(Exception):
+    def __init__(self, message: str = "") -> None:
+        super().__init__("study_not_open", message)
+
+
+class DuplicateParticipant(DomainError):
     """This external id (PROLIFIC_PID) already took part in the study."""
 
+    status = 409
+
     def __init__(self, participant: Participant) -> None:
-        super().__init__("this participant id has already taken part in the study")
+        message = "this participant id has already taken part in the study"
+        super().__init__("duplicate_participant", message)
         self.participant = participant
 
 
-class WrongStage(Exception):
+class WrongStage(DomainError):
     """The participant is not at the stage this action belongs to."""
 
+    status = 409
 
-class RatingRefused(Exception):
+    def __init__(self, message: str = "") -> None:
+        super().__init__("wrong_stage", message)
+
+
+class RatingRefused(DomainError):
     """A rating that cannot be accepted (clip not played, value out of range, …)."""
 
+    status = 409
+
     def __init__(self, message: str, *, code: str = "invalid", details: dict | None = None):
-        super().__init__(message)
-        self.code = code
-        self.details = details or {}
+        super().__init__(code, message, details)
 
 
 def _lease(participant: Participant, now) -> None:
@@ -138,7 +153,6 @@ def participant_start(
 
 
 def _participant_with(study: Study, external_id: str) -> Participant | None:
-    # get(), not first(): first() sorts by the default ordering, which joins the study.
     try:
         return Participant.objects.get(study=study, external_id=external_id)
     except Participant.DoesNotExist:
@@ -207,36 +221,6 @@ def participant_demographics_submit(
 # ---------------------------------------------------------------- playlists
 
 
-def stimulus_load(
-    study: Study, now=None, *, stimulus_ids: Iterable[int] | None = None
-) -> dict[int, int]:
-    """Return, per stimulus of the study, how many playlists rated it or hold it under a lease.
-
-    stimulus_ids: the study's stimuli when the caller has them (spares reading them here).
-    """
-    now = now or timezone.now()
-    if stimulus_ids is None:
-        stimulus_ids = study.stimuli.order_by().values_list("pk", flat=True)
-    rated = Q(rated_at__isnull=False) & ~Q(participant__status=Participant.Status.EXCLUDED)
-    leased = Q(
-        rated_at__isnull=True,
-        participant__status=Participant.Status.ACTIVE,
-        participant__leased_until__gt=now,
-    )
-    # From the trials of the study's participants, grouped by clip: one join, not one per clip.
-    # It runs under the study's lock at every arrival, so it must stay cheap as playlists grow.
-    counted = (
-        Trial.objects.filter(participant__study=study, is_attention=False, part=0)
-        .filter(rated | leased)
-        .order_by()
-        .values_list("stimulus_id")
-        .annotate(load=Count("pk"))
-    )
-    load = dict.fromkeys(stimulus_ids, 0)
-    load.update(counted)
-    return load
-
-
 def _rng_for(participant: Participant) -> random.Random:
     return random.Random(f"{participant.study_id}:{participant.token}")
 
@@ -261,7 +245,7 @@ def playlist_assign(*, participant: Participant, now=None) -> list[Trial]:
         study = participant.study
         # Read before the study's lock, which every arriving participant waits for: the clips
         # and the questions (which cannot change once anyone has started, services.question_add).
-        # In the default ordering without its first key (the study), which would join the study.
+        # By segment, then method: the order the playlist draws from.
         stimuli = list(
             study.stimuli.order_by("source_segment", "method", "pk").values_list(
                 "pk", "method", "source_segment"
@@ -394,7 +378,9 @@ def trial_play_record(*, participant: Participant, seq: int, play_seconds: float
 
 def trial_questions(trial: Trial) -> list[Question]:
     """Return the questions asked on a trial: those whose sound setting matches its part."""
-    return list(trial.participant.study.questions.filter(audio=not trial.muted))
+    return list(
+        trial.participant.study.questions.filter(audio=not trial.muted).order_by("order", "pk")
+    )
 
 
 class RatingOutcome(NamedTuple):

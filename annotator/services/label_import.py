@@ -1,10 +1,11 @@
-"""Importing BEAT sem/emo files as one rater's submitted annotations (DESIGN §5)."""
+"""Importing BEAT sem/emo files as one rater's submitted annotations (docs/design/annotation.md#import)."""
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from django.contrib.auth import get_user_model
@@ -12,13 +13,19 @@ from django.db import transaction
 from django.utils import timezone
 
 from annotator.models import AnnotationProject, Assignment, Segment, Take
+from common.errors import DomainError
 from core_model.formats import FormatError, normalize_word, read_emo, read_sem
 
 _KEYWORD_SPLIT = re.compile(r"[\s,;]+")
 
 
-class LabelImportError(Exception):
+class LabelImportError(DomainError):
     """A label file that cannot be imported; nothing was written."""
+
+    status = 400
+
+    def __init__(self, message: str = "") -> None:
+        super().__init__("label_import", message)
 
 
 @dataclass
@@ -52,7 +59,9 @@ def _labels_for_take(
     take: Take, path: Path, kind: str, *, skip_unknown_keywords: bool
 ) -> TakeLabels:
     try:
-        rows = read_sem(path) if kind == AnnotationProject.Kind.SEMANTIC else read_emo(path)
+        rows: list[Any] = (
+            read_sem(path) if kind == AnnotationProject.Kind.SEMANTIC else read_emo(path)
+        )
     except FormatError as error:
         raise LabelImportError(str(error)) from error
     labels = TakeLabels(take=take, path=path, rows=rows)

@@ -6,15 +6,22 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from annotator.label_import import (
+from annotator.models import AnnotationProject, Assignment, Take
+from annotator.selectors.annotations import project_annotations
+from annotator.services.label_import import (
     LabelImportError,
     TakeLabels,
     keyword_occurrence,
     labels_write,
 )
-from annotator.models import AnnotationProject, Assignment, Take
-from annotator.ratings import project_ratings
-from core_model.formats import EMOTION_NAMES, SEM_FLAG_LABELS, SEM_LEVEL_LABELS, EmoRow, SemRow
+from core_model.formats import (
+    BEAT_LABEL_FPS,
+    EMOTION_NAMES,
+    SEM_FLAG_LABELS,
+    SEM_LEVEL_LABELS,
+    EmoRow,
+    SemRow,
+)
 from core_model.formats.textgrid import normalize_word
 from core_model.labels import fusion
 
@@ -227,9 +234,9 @@ def _via_keywords(text: str, take: Take, start: float, end: float, *, where: str
     return sorted(set(found))
 
 
-def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> str:
+def eaf_export(*, project: AnnotationProject, take: Take, fps: float = BEAT_LABEL_FPS) -> str:
     """Return an ELAN .eaf document of a take: words, a tier per rater (+ keywords), fused tracks."""
-    (ratings,) = project_ratings(project, take=take, fps=fps)
+    (ratings,) = project_annotations(project, take=take, fps=fps)
     root = ET.Element(
         "ANNOTATION_DOCUMENT",
         {
@@ -295,8 +302,8 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
             ]
             tier("fused-score", items)
         else:
-            fused = fusion.fuse_emotion(ratings.segments, n_frames=ratings.n_frames, fps=fps)
-            runs = fused.runs("label")
+            emotion = fusion.fuse_emotion(ratings.segments, n_frames=ratings.n_frames, fps=fps)
+            runs = emotion.runs("label")
             items = [
                 (runs.start[k], runs.end[k], EMOTION_NAMES[int(runs.values[0][k])])
                 for k in range(len(runs))
@@ -306,10 +313,10 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
     annotation_id = 0
     tier_elements = []
     parent_ids: dict[tuple[str, int], str] = {}
-    for attrs, items in tiers:
+    for attrs, tier_items in tiers:
         element = ET.Element("TIER", attrs)
         if "PARENT_REF" in attrs:
-            for parent_index, value in items:
+            for parent_index, value in tier_items:
                 annotation_id += 1
                 ref = ET.SubElement(
                     ET.SubElement(element, "ANNOTATION"),
@@ -322,7 +329,7 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
                 ET.SubElement(ref, "ANNOTATION_VALUE").text = value
             tier_elements.append(element)
             continue
-        for index, (start, end, value) in enumerate(items):
+        for index, (start, end, value) in enumerate(tier_items):
             annotation_id += 1
             aid = f"a{annotation_id}"
             wrapper = ET.SubElement(element, "ANNOTATION")
@@ -339,11 +346,11 @@ def eaf_export(*, project: AnnotationProject, take: Take, fps: float = 15.0) -> 
     # ELAN wants time slots in time order, so their ids are renumbered by time.
     renumber = {old: f"ts{i}" for i, (_, old) in enumerate(sorted(slots.items()), start=1)}
     for element in order:
-        element.set("TIME_SLOT_ID", renumber[element.get("TIME_SLOT_ID")])
+        element.set("TIME_SLOT_ID", renumber[element.attrib["TIME_SLOT_ID"]])
     for element in tier_elements:
         for aligned in element.iter("ALIGNABLE_ANNOTATION"):
-            aligned.set("TIME_SLOT_REF1", renumber[aligned.get("TIME_SLOT_REF1")])
-            aligned.set("TIME_SLOT_REF2", renumber[aligned.get("TIME_SLOT_REF2")])
+            aligned.set("TIME_SLOT_REF1", renumber[aligned.attrib["TIME_SLOT_REF1"]])
+            aligned.set("TIME_SLOT_REF2", renumber[aligned.attrib["TIME_SLOT_REF2"]])
         root.append(element)
     ET.SubElement(
         root,

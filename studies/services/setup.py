@@ -8,7 +8,7 @@ import os
 import shutil
 import tempfile
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
 from pathlib import Path
@@ -21,7 +21,7 @@ from django.db.models.fields.files import FieldFile
 from django.utils import timezone
 
 from annotator.models import AnnotationProject, Take, TakeFile
-from annotator.selectors import project_ratings
+from annotator.selectors import project_annotations
 from common.worker_recovery import (
     STALE_AFTER,
     execution_claim,
@@ -30,6 +30,7 @@ from common.worker_recovery import (
 )
 from core_model import clips
 from core_model.formats import (
+    BEAT_LABEL_FPS,
     Audio,
     BvhMotion,
     FormatError,
@@ -214,14 +215,14 @@ def _take_audio(take: Take) -> Audio:
 
 def take_semantic_scores(take: Take, project: AnnotationProject | None) -> np.ndarray:
     """Return the take's fused semantic score per frame at 15 fps (zeros without labels)."""
-    n_frames = fusion.frame_count(take.duration, clips.LABEL_FPS)
+    n_frames = fusion.frame_count(take.duration, BEAT_LABEL_FPS)
     if project is None:
         return np.zeros(n_frames)
-    rated = project_ratings(project, fps=clips.LABEL_FPS, take=take)
+    rated = project_annotations(project, fps=BEAT_LABEL_FPS, take=take)
     if not rated:
         return np.zeros(n_frames)
     (ratings,) = rated
-    fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=clips.LABEL_FPS)
+    fused = fusion.fuse_semantic(ratings.segments, n_frames=ratings.n_frames, fps=BEAT_LABEL_FPS)
     return np.asarray(fused.score, dtype=np.float64)
 
 
@@ -341,14 +342,16 @@ def _stimulus_store(
             stimulus.save()
     except IntegrityError:
         for field_file in stored:
-            field_file.storage.delete(field_file.name)
+            if field_file.name:
+                field_file.storage.delete(field_file.name)
         raise ValidationError(
             f"{study.slug} already has a {method!r} clip of {stimulus.source_segment}"
         ) from None
     except BaseException:
         # Storage is not transactional: remove what this attempt wrote.
         for field_file in stored:
-            field_file.storage.delete(field_file.name)
+            if field_file.name:
+                field_file.storage.delete(field_file.name)
         raise
     return stimulus
 
@@ -609,7 +612,7 @@ def stimulus_add_baseline(
     data: TakeData | None = None,
 ) -> Stimulus:
     """Return a clip of one baseline kind (ground truth, mismatched, noisy, mean pose)."""
-    adders = {
+    adders: dict[str, Callable[..., Stimulus]] = {
         Stimulus.Kind.GROUND_TRUTH: stimulus_add_ground_truth,
         Stimulus.Kind.MISMATCHED: stimulus_add_mismatched,
         Stimulus.Kind.NOISY: stimulus_add_noisy,
@@ -756,7 +759,8 @@ def stimulus_generation_execute(*, generation_id: int) -> StimulusGeneration | N
                 if not finished:
                     raise _Superseded
         except _Superseded:
-            _stimulus_files_delete(stimulus)
+            if stimulus is not None:
+                _stimulus_files_delete(stimulus)
             logger.warning("stimulus generation %s was requeued meanwhile", generation.pk)
         except ValidationError as error:
             current.update(
