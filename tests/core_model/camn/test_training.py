@@ -37,6 +37,7 @@ def windows(beat_folder, tmp_path_factory):
     return config, data.windows("train", config)
 
 
+@pytest.mark.slow
 def test_discriminator_trains_only_when_adversarial(windows):
     config, train_windows = windows
     torch.manual_seed(0)
@@ -64,6 +65,7 @@ def test_discriminator_trains_only_when_adversarial(windows):
     assert _changed(d_before, discriminator)
 
 
+@pytest.mark.slow
 def test_discriminator_sees_generated_windows_alone_in_both_steps(windows):
     """Its train-mode logits of the generated batch are the same in the D and the G step.
 
@@ -116,6 +118,7 @@ def test_seed_input_flags_the_seed_frames():
     assert seed[:, :4, 141].eq(1).all() and seed[:, 4:].eq(0).all()
 
 
+@pytest.mark.slow
 def test_cli_run_writes_checkpoints_history_and_plot(tiny_run):
     assert sorted(p.name for p in (tiny_run / "checkpoints").iterdir()) == [
         "epoch_0001.pt",
@@ -159,6 +162,7 @@ def test_cli_run_writes_checkpoints_history_and_plot(tiny_run):
     assert one["d_optimizer"]["state"] == {} and two["d_optimizer"]["state"]
 
 
+@pytest.mark.slow
 def test_resume_continues_at_the_next_epoch_with_the_optimizer_state(
     tiny_run, tmp_path, beat_folder
 ):
@@ -181,6 +185,7 @@ def test_resume_continues_at_the_next_epoch_with_the_optimizer_state(
     assert after["vocabulary"] == before["vocabulary"]
 
 
+@pytest.mark.slow
 def test_init_fine_tunes_and_progress_callback(tiny_run, beat_folder, tmp_path):
     events = []
     summary = train(
@@ -208,6 +213,7 @@ def test_init_fine_tunes_and_progress_callback(tiny_run, beat_folder, tmp_path):
     assert torch.equal(fine["normalisation"]["mean"], best["normalisation"]["mean"])
 
 
+@pytest.mark.slow
 def test_progress_callback_can_stop_a_run(beat_folder, tmp_path, tiny_run):
     def stop(event):
         if event["event"] == "epoch":
@@ -228,6 +234,7 @@ def test_progress_callback_can_stop_a_run(beat_folder, tmp_path, tiny_run):
     assert latest_checkpoint(tmp_path / "stopped").name == "epoch_0001.pt"
 
 
+@pytest.mark.slow
 def test_static_filter_option_reaches_the_run_and_its_autoencoder(beat_folder, tmp_path, tiny_run):
     from core_model.camn.__main__ import main
 
