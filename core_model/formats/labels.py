@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 from .errors import FormatError, decode_utf8
 
-# The one definition of BEAT's label vocabulary (docs/design/formats.md#the-11-levels): Python imports it from here and the
-# browser reads label_vocabulary() from the assignment API.
+# The one definition of BEAT's label vocabulary (docs/design/formats.md#the-11-levels): Python
+# imports it from here and the browser reads label_vocabulary() from the assignment API.
 
 # BEAT's loader reads sem/emo labels on a 15 fps frame grid (frame i at t = i / 15).
 BEAT_LABEL_FPS = 15.0
