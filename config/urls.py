@@ -27,6 +27,12 @@ urlpatterns = [
     path("admin/", admin.site.urls),
     path("api/", api.urls),
     path("annotation/", include("annotator.urls")),
+    # Join links handed out before the annotator moved under annotation/ keep working.
+    path(
+        "join/<str:token>/",
+        RedirectView.as_view(pattern_name="annotator:join", query_string=True, permanent=True),
+        name="join_before_annotation_prefix",
+    ),
     path("runs/", include("runs.urls")),
     path("studies/", include("studies.urls")),
     path("s/", include("studies.participant_urls")),

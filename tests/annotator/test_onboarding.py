@@ -160,3 +160,9 @@ def test_invited_usernames_cannot_run_as_formulas_in_the_password_csv(demo_dir, 
     rows = list(csv.DictReader(io.StringIO(response.content.decode())))
     assert [r["username"] for r in rows] == ["'@evil", "'-ann"]
     assert get_user_model().objects.filter(username="@evil").exists()
+
+
+def test_a_join_link_from_before_the_annotation_prefix_is_sent_on_with_its_query(client):
+    response = client.get("/join/abc123/?PROLIFIC_PID=p-7")
+    assert response.status_code == 301
+    assert response["Location"] == "/annotation/join/abc123/?PROLIFIC_PID=p-7"
