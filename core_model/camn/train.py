@@ -24,7 +24,7 @@ import re
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -394,66 +394,219 @@ def _train(
     num_workers: int,
     log: Callable[[str], None],
 ) -> dict[str, Any]:
+    """Run :func:`train` in this process (one rank under torchrun): the steps below in order."""
     say = log if env.main else (lambda message: None)
+    start = _starting_point(config, out, resume=resume, init=init, epochs=epochs, say=say)
+    data = _load_data(data_dir, out, cache_dir, start, env, say)
+    config = start.config.replace(vocab_size=len(data.vocabulary), speakers=data.speakers.size)
+    torch.manual_seed(config.seed)
+    train_windows, val_windows = _training_windows(data, config, data_dir)
+    run = _Run(out, env, config, data, train_windows, val_windows, say)
+    models = _build_models(run, start, word_vectors)
+    loader, sampler = _train_loader(run, num_workers)
+
+    selection, history = _Selection(), start.history
+    if env.main:
+        selection = _model_selection(run, fgd_dir)
+        history = _begin_history(run, start.history, selection, data_dir, init)
+        _write_run_files(run)
+        _announce(run, selection)
+
+    step_times: list[float] = []
+    finished = 0
+    for epoch in range(start.first_epoch, config.epochs + 1):
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        adversarial = _adversarial(epoch, config)
+        began = time.perf_counter()
+        train_means = _train_epoch(
+            run,
+            models,
+            loader,
+            epoch,
+            step_times,
+            adversarial=adversarial,
+            on_progress=on_progress,
+            progress_bar=progress_bar,
+        )
+        if env.main:
+            val = _validate(run, models.generator, selection.extractor)
+            entry = {
+                "epoch": epoch,
+                "adversarial": adversarial,
+                "train": train_means,
+                "val": val,
+                "seconds": round(time.perf_counter() - began, 3),
+            }
+            improved = _record_epoch(history, entry, selection.metric)
+            _save_epoch(run, models, history, epoch, improved=improved, keep=keep_checkpoints)
+            _report_epoch(run, entry, improved, step_times, len(loader), on_progress)
+        finished += 1
+        env.barrier()
+    return _summary(run, history, finished)
+
+
+# --- the steps of a run --------------------------------------------------------------------
+
+# What a fine-tuning run takes from its own config: the rest (the architecture) is the init run's.
+_FINE_TUNING_SETTINGS = (
+    "epochs",
+    "lr",
+    "d_lr",
+    "batch_size",
+    "adv_warmup_epochs",
+    "fgd_epochs",
+    "static_filter",
+)
+
+
+@dataclass
+class _Start:
+    """Where a run begins: its config and what it carries over from a checkpoint or init run."""
+
+    config: CamnConfig
+    checkpoint: dict[str, Any] | None = None
+    init_state: dict[str, Any] | None = None
+    vocabulary: Vocabulary | None = None
+    base_vocabulary: Vocabulary | None = None
+    normalisation: Normalisation | None = None
+    speakers: SpeakerMap | None = None
+    split: Split | None = None
+    history: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def first_epoch(self) -> int:
+        """The first epoch to train: the one after the resumed checkpoint's, else 1."""
+        return int(self.checkpoint["epoch"]) + 1 if self.checkpoint is not None else 1
+
+
+@dataclass
+class _Run:
+    """What the steps of one run share: its folder, processes, config, data and windows."""
+
+    out: Path
+    env: _Dist
+    config: CamnConfig
+    data: CamnData
+    train_windows: WindowSet
+    val_windows: WindowSet
+    say: Callable[[str], None]
+
+
+@dataclass
+class _Models:
+    """The generator and discriminator, their optimisers, and the modules that train (DDP)."""
+
+    generator: CaMN
+    discriminator: ConvDiscriminator
+    g_optimizer: torch.optim.Optimizer
+    d_optimizer: torch.optim.Optimizer
+    g_model: nn.Module
+    d_model: nn.Module
+
+
+@dataclass
+class _Selection:
+    """How best.pt is picked: the metric, why not a better one, and the FGD extractor if any."""
+
+    metric: str = "val_loss"
+    reason: str = ""
+    extractor: Any = None
+
+
+def _starting_point(
+    config: CamnConfig | str,
+    out: Path,
+    *,
+    resume: bool,
+    init: Path | None,
+    epochs: int | None,
+    say: Callable[[str], None],
+) -> _Start:
+    """Return where the run begins: the latest checkpoint, an init run's best weights, or afresh."""
     if isinstance(config, str):
         config = get_config(config)
-    checkpoint = None
-    init_state = None
-    vocabulary = normalisation = speakers = split = None
-    base_vocabulary = None
-    history: dict[str, Any] = {}
     if resume:
-        path = latest_checkpoint(out)
-        if path is None:
-            raise ValueError(f"{out}: no checkpoint to resume from")
-        checkpoint = load_checkpoint(path)
-        config, vocabulary, normalisation, speakers = run_metadata(checkpoint)
-        split = Split.from_json(checkpoint["split"])
-        history = json.loads(checkpoint["history"])
-        say(f"resuming {out} after epoch {checkpoint['epoch']} ({path.name})")
+        start = _resume_point(out, say)
     elif init is not None:
-        source = init / BEST if (init / BEST).is_file() else latest_checkpoint(init)
-        if source is None:
-            raise ValueError(f"{init}: no best.pt or checkpoint to fine-tune from")
-        init_state = load_checkpoint(source)
-        init_config, base_vocabulary, normalisation, speakers = run_metadata(init_state)
-        # The architecture is the init run's; the training settings are this run's.
-        keep = {
-            "epochs",
-            "lr",
-            "d_lr",
-            "batch_size",
-            "adv_warmup_epochs",
-            "fgd_epochs",
-            "static_filter",
-        }
-        config = init_config.replace(**{k: getattr(config, k) for k in keep})
-        say(f"fine-tuning from {source}")
+        start = _fine_tuning_point(init, config, say)
     elif latest_checkpoint(out) is not None:
         raise ValueError(f"{out} already holds a run: pass --resume, or use another folder")
+    else:
+        start = _Start(config)
     if epochs is not None:
-        config = config.replace(epochs=epochs)
+        start.config = start.config.replace(epochs=epochs)
+    return start
 
+
+def _resume_point(out: Path, say: Callable[[str], None]) -> _Start:
+    """Return the start of a resumed run: everything from its latest checkpoint."""
+    path = latest_checkpoint(out)
+    if path is None:
+        raise ValueError(f"{out}: no checkpoint to resume from")
+    checkpoint = load_checkpoint(path)
+    config, vocabulary, normalisation, speakers = run_metadata(checkpoint)
+    start = _Start(
+        config,
+        checkpoint=checkpoint,
+        vocabulary=vocabulary,
+        normalisation=normalisation,
+        speakers=speakers,
+        split=Split.from_json(checkpoint["split"]),
+        history=json.loads(checkpoint["history"]),
+    )
+    say(f"resuming {out} after epoch {checkpoint['epoch']} ({path.name})")
+    return start
+
+
+def _fine_tuning_point(init: Path, config: CamnConfig, say: Callable[[str], None]) -> _Start:
+    """Return the start of a fine-tuning run: the init run's weights, architecture, statistics."""
+    source = init / BEST if (init / BEST).is_file() else latest_checkpoint(init)
+    if source is None:
+        raise ValueError(f"{init}: no best.pt or checkpoint to fine-tune from")
+    init_state = load_checkpoint(source)
+    init_config, base_vocabulary, normalisation, speakers = run_metadata(init_state)
+    say(f"fine-tuning from {source}")
+    return _Start(
+        init_config.replace(**{k: getattr(config, k) for k in _FINE_TUNING_SETTINGS}),
+        init_state=init_state,
+        base_vocabulary=base_vocabulary,
+        normalisation=normalisation,
+        speakers=speakers,
+    )
+
+
+def _load_data(
+    data_dir: Path,
+    out: Path,
+    cache_dir: str | Path | None,
+    start: _Start,
+    env: _Dist,
+    say: Callable[[str], None],
+) -> CamnData:
+    """Return the run's data: rank 0 parses and caches the takes, the others then read the cache."""
     if env.main:
         out.mkdir(parents=True, exist_ok=True)
-    cache = Path(cache_dir) if cache_dir is not None else out / "cache"
     build = {
-        "cache_dir": cache,
-        "split": split,
-        "vocabulary": vocabulary,
-        "base_vocabulary": base_vocabulary,
-        "normalisation": normalisation,
-        "speakers": speakers,
+        "cache_dir": Path(cache_dir) if cache_dir is not None else out / "cache",
+        "split": start.split,
+        "vocabulary": start.vocabulary,
+        "base_vocabulary": start.base_vocabulary,
+        "normalisation": start.normalisation,
+        "speakers": start.speakers,
     }
-    # Rank 0 parses and caches the takes; the others then read the cache.
     if env.main:
         data = CamnData.build(data_dir, log=say, **build)
     env.barrier()
     if not env.main:
         data = CamnData.build(data_dir, **build)
-    config = config.replace(vocab_size=len(data.vocabulary), speakers=data.speakers.size)
-    torch.manual_seed(config.seed)
+    return data
 
+
+def _training_windows(
+    data: CamnData, config: CamnConfig, data_dir: Path
+) -> tuple[WindowSet, WindowSet]:
+    """Return the (train, val) windows; a run without a training window is refused."""
     train_windows = data.windows("train", config)
     val_windows = data.windows("val", config)
     if len(train_windows) == 0:
@@ -461,20 +614,27 @@ def _train(
             f"{data_dir}: no moving {config.window}-frame training windows "
             f"({len(data.split.train)} training takes; a take needs {config.window / config.fps:.2f} s)"
         )
+    return train_windows, val_windows
 
+
+def _build_models(run: _Run, start: _Start, word_vectors: str | Path | None) -> _Models:
+    """Return the models and optimisers: resumed, fine-tuned, with word vectors, or fresh."""
+    config, env, say = run.config, run.env, run.say
     generator = CaMN(config)
     discriminator = ConvDiscriminator(config)
+    checkpoint = start.checkpoint
     if checkpoint is not None:
         generator.load_state_dict(checkpoint["model"])
         discriminator.load_state_dict(checkpoint["discriminator"])
-    elif init_state is not None:
-        skipped = _load_matching(generator, init_state["model"])
+    elif start.init_state is not None:
+        skipped = _load_matching(generator, start.init_state["model"])
         if skipped:
             say(f"not loaded from the init run (shapes differ): {', '.join(skipped)}")
     elif word_vectors is not None and generator.word_embedding is not None:
-        table, found = load_word_vectors(word_vectors, data.vocabulary, config.word_dims)
+        vocabulary = run.data.vocabulary
+        table, found = load_word_vectors(word_vectors, vocabulary, config.word_dims)
         generator.word_embedding.weight.data.copy_(torch.from_numpy(table))
-        say(f"word vectors: {found} of {len(data.vocabulary) - 4} words found in {word_vectors}")
+        say(f"word vectors: {found} of {len(vocabulary) - 4} words found in {word_vectors}")
     generator.to(env.device)
     discriminator.to(env.device)
     g_optimizer = torch.optim.Adam(generator.parameters(), lr=config.lr, betas=config.betas)
@@ -489,9 +649,14 @@ def _train(
         ids = [env.device.index] if env.device.type == "cuda" else None
         g_model = nn.parallel.DistributedDataParallel(generator, device_ids=ids)
         d_model = nn.parallel.DistributedDataParallel(discriminator, device_ids=ids)
+    return _Models(generator, discriminator, g_optimizer, d_optimizer, g_model, d_model)
 
+
+def _train_loader(run: _Run, num_workers: int) -> tuple[DataLoader, DistributedSampler | None]:
+    """Return the training loader of this rank's share of the global batch, and its sampler."""
+    config, env = run.config, run.env
     per_rank = max(1, math.ceil(config.batch_size / env.world))
-    dataset = TorchWindows(train_windows)
+    dataset = TorchWindows(run.train_windows)
     drop_last = len(dataset) // env.world >= per_rank
     sampler = (
         DistributedSampler(dataset, env.world, env.rank, shuffle=True, seed=config.seed)
@@ -508,180 +673,247 @@ def _train(
         pin_memory=env.device.type == "cuda",
         generator=torch.Generator().manual_seed(config.seed),
     )
+    return loader, sampler
 
-    extractor, selection, reason = None, "val_loss", ""
-    if env.main:
-        extractor, reason = _fgd_extractor(fgd_dir, out, data, config, env.device, say)
-        if len(val_windows) == 0:
-            selection = "train_loss"
-            reason = (
-                f"no validation windows ({len(data.split.val)} val takes): best by training loss"
-            )
-        elif extractor is not None and len(val_windows) >= 2:
-            selection = "val_fgd"
-        elif extractor is not None:
-            reason = "one validation window is too few for FGD: best by validation loss"
-        _write_json(out / "config.json", config.to_dict())
-        _write_json(out / "split.json", data.split.to_json())
-        _write_json(out / "vocabulary.json", data.vocabulary.words)
-        if not history:
-            history = {
-                "format": RUN_FORMAT,
-                "config": config.name,
-                "ablations": list(config.ablations),
-                "data": str(data_dir),
-                "init": None if init is None else str(init),
-                "takes": {s: len(data.split.stems(s)) for s in ("train", "val", "test")},
-                "windows": {"train": len(train_windows), "val": len(val_windows)},
-                "static_filter": train_windows.static_filter,
-                "dropped_static_windows": {
-                    "train": train_windows.dropped,
-                    "val": val_windows.dropped,
-                },
-                "vocabulary": len(data.vocabulary),
-                "epochs": [],
-                "best": None,
-            }
-        history.update(
-            selection=selection,
-            selection_reason=reason,
-            world_size=env.world,
-            device=str(env.device),
-        )
-        say(
-            f"{len(data.split.train)} train / {len(data.split.val)} val / {len(data.split.test)} "
-            f"test takes; {len(train_windows)} training windows; model selection by {selection}"
-            + (f" ({reason})" if reason else "")
-        )
 
-    start_epoch = int(checkpoint["epoch"]) + 1 if checkpoint is not None else 1
+def _model_selection(run: _Run, fgd_dir: str | Path | None) -> _Selection:
+    """Return how best.pt is picked: by validation FGD where it can be, else by a loss."""
+    extractor, reason = _fgd_extractor(
+        fgd_dir, run.out, run.data, run.config, run.env.device, run.say
+    )
+    if len(run.val_windows) == 0:
+        val_takes = len(run.data.split.val)
+        reason = f"no validation windows ({val_takes} val takes): best by training loss"
+        return _Selection("train_loss", reason, extractor)
+    if extractor is not None and len(run.val_windows) >= 2:
+        return _Selection("val_fgd", reason, extractor)
+    if extractor is not None:
+        reason = "one validation window is too few for FGD: best by validation loss"
+    return _Selection("val_loss", reason, extractor)
+
+
+def _begin_history(
+    run: _Run,
+    history: dict[str, Any],
+    selection: _Selection,
+    data_dir: Path,
+    init: Path | None,
+) -> dict[str, Any]:
+    """Return the run's history: the resumed one or a new one, with this session's settings."""
+    if not history:
+        data = run.data
+        history = {
+            "format": RUN_FORMAT,
+            "config": run.config.name,
+            "ablations": list(run.config.ablations),
+            "data": str(data_dir),
+            "init": None if init is None else str(init),
+            "takes": {s: len(data.split.stems(s)) for s in ("train", "val", "test")},
+            "windows": {"train": len(run.train_windows), "val": len(run.val_windows)},
+            "static_filter": run.train_windows.static_filter,
+            "dropped_static_windows": {
+                "train": run.train_windows.dropped,
+                "val": run.val_windows.dropped,
+            },
+            "vocabulary": len(data.vocabulary),
+            "epochs": [],
+            "best": None,
+        }
+    history.update(
+        selection=selection.metric,
+        selection_reason=selection.reason,
+        world_size=run.env.world,
+        device=str(run.env.device),
+    )
+    return history
+
+
+def _write_run_files(run: _Run) -> None:
+    """Write what the run trains on: config.json, split.json and vocabulary.json."""
+    _write_json(run.out / "config.json", run.config.to_dict())
+    _write_json(run.out / "split.json", run.data.split.to_json())
+    _write_json(run.out / "vocabulary.json", run.data.vocabulary.words)
+
+
+def _announce(run: _Run, selection: _Selection) -> None:
+    """Log the run's takes, training windows and model selection."""
+    split = run.data.split
+    run.say(
+        f"{len(split.train)} train / {len(split.val)} val / {len(split.test)} test takes; "
+        f"{len(run.train_windows)} training windows; model selection by {selection.metric}"
+        + (f" ({selection.reason})" if selection.reason else "")
+    )
+
+
+def _adversarial(epoch: int, config: CamnConfig) -> bool:
+    """Whether an epoch trains adversarially: after the warm-up epochs, when the term has weight."""
+    return epoch > config.adv_warmup_epochs and config.adv_weight > 0
+
+
+def _mean_step(step_times: list[float]) -> float:
+    """Return the mean time of the last 50 steps (0 before the first), for the ETA."""
+    recent = step_times[-50:]
+    return sum(recent) / max(len(recent), 1)
+
+
+def _train_epoch(
+    run: _Run,
+    models: _Models,
+    loader: DataLoader,
+    epoch: int,
+    step_times: list[float],
+    *,
+    adversarial: bool,
+    on_progress: ProgressCallback | None,
+    progress_bar: bool,
+) -> dict[str, float]:
+    """Train one epoch, reporting every step; return its mean losses over all ranks' windows."""
+    config, env = run.config, run.env
+    models.g_model.train()
+    models.d_model.train()
+    sums: dict[str, float] = {}
+    seen = 0
     steps = len(loader)
-    step_times: list[float] = []
-    finished = 0
-    for epoch in range(start_epoch, config.epochs + 1):
-        if sampler is not None:
-            sampler.set_epoch(epoch)
-        adversarial = epoch > config.adv_warmup_epochs and config.adv_weight > 0
-        g_model.train()
-        d_model.train()
-        sums: dict[str, float] = {}
-        seen = 0
-        began = time.perf_counter()
-        bar = _progress_bar(
-            steps, f"epoch {epoch}/{config.epochs}", not (progress_bar and env.main)
+    bar = _progress_bar(steps, f"epoch {epoch}/{config.epochs}", not (progress_bar and env.main))
+    tick = time.perf_counter()
+    for step, batch in enumerate(loader, start=1):
+        losses = train_step(
+            models.g_model,
+            models.d_model,
+            models.g_optimizer,
+            models.d_optimizer,
+            batch,
+            config,
+            adversarial=adversarial,
+            device=env.device,
         )
-        tick = time.perf_counter()
-        for step, batch in enumerate(loader, start=1):
-            losses = train_step(
-                g_model,
-                d_model,
-                g_optimizer,
-                d_optimizer,
-                batch,
-                config,
-                adversarial=adversarial,
-                device=env.device,
+        n = batch["pose"].shape[0]
+        seen += n
+        for key, value in losses.items():
+            sums[key] = sums.get(key, 0.0) + value * n
+        # Step time including the batch's loading, for the ETA.
+        now = time.perf_counter()
+        step_times.append(now - tick)
+        tick = now
+        eta = _mean_step(step_times) * ((steps - step) + steps * (config.epochs - epoch))
+        bar.update(1)
+        bar.set_postfix_str(f"loss {losses['loss']:.4g} ETA {_eta(eta)}")
+        if on_progress is not None and env.main:
+            on_progress(
+                {
+                    "event": "step",
+                    "epoch": epoch,
+                    "epochs": config.epochs,
+                    "step": step,
+                    "steps": steps,
+                    "losses": losses,
+                    "eta_seconds": eta,
+                }
             )
-            n = batch["pose"].shape[0]
-            seen += n
-            for key, value in losses.items():
-                sums[key] = sums.get(key, 0.0) + value * n
-            # Step time including the batch's loading, for the ETA.
-            now = time.perf_counter()
-            step_times.append(now - tick)
-            tick = now
-            mean_step = sum(step_times[-50:]) / len(step_times[-50:])
-            eta = mean_step * ((steps - step) + steps * (config.epochs - epoch))
-            bar.update(1)
-            bar.set_postfix_str(f"loss {losses['loss']:.4g} ETA {_eta(eta)}")
-            if on_progress is not None and env.main:
-                on_progress(
-                    {
-                        "event": "step",
-                        "epoch": epoch,
-                        "epochs": config.epochs,
-                        "step": step,
-                        "steps": steps,
-                        "losses": losses,
-                        "eta_seconds": eta,
-                    }
-                )
-        bar.close()
-        if env.world > 1:
-            keys = sorted(sums)
-            totals = torch.tensor(
-                [float(seen), *(sums[k] for k in keys)], dtype=torch.float64, device=env.device
-            )
-            dist.all_reduce(totals)
-            seen = int(totals[0])
-            sums = dict(zip(keys, totals[1:].cpu().tolist(), strict=True))
-        train_means = {k: v / max(seen, 1) for k, v in sums.items()}
-        if env.main:
-            val = (
-                evaluate(generator, val_windows, config, env.device, extractor=extractor)
-                if len(val_windows)
-                else {"loss": None, "fgd": None}
-            )
-            entry = {
-                "epoch": epoch,
-                "adversarial": adversarial,
-                "train": train_means,
-                "val": val,
-                "seconds": round(time.perf_counter() - began, 3),
-            }
-            history["epochs"].append(entry)
-            value = {
-                "val_fgd": val["fgd"],
-                "val_loss": val["loss"],
-                "train_loss": train_means.get("rec"),
-            }[selection]
-            best = history.get("best")
-            improved = value is not None and (best is None or value < best["value"])
-            if improved:
-                history["best"] = {"epoch": epoch, "metric": selection, "value": value}
-            state = _run_state(generator, config, data, epoch)
-            if improved:
-                _save({**state, "selection": history["best"]}, out / BEST)
-            state.update(
-                discriminator=discriminator.state_dict(),
-                optimizer=g_optimizer.state_dict(),
-                d_optimizer=d_optimizer.state_dict(),
-                rng=torch.get_rng_state(),
-                history=json.dumps(history),
-            )
-            (out / CHECKPOINTS).mkdir(exist_ok=True)
-            _save(state, out / CHECKPOINTS / f"epoch_{epoch:04d}.pt")
-            _prune(out / CHECKPOINTS, keep_checkpoints)
-            _write_json(out / HISTORY, history)
-            write_history_plot(history, out)
-            shown = ", ".join(
-                f"{k} {v:.4g}"
-                for k, v in {**train_means, **{f"val_{k}": v for k, v in val.items()}}.items()
-                if v is not None
-            )
-            say(f"epoch {epoch}/{config.epochs}: {shown}" + (" *" if improved else ""))
-            if on_progress is not None:
-                on_progress(
-                    {
-                        "event": "epoch",
-                        "epoch": epoch,
-                        "epochs": config.epochs,
-                        "step": steps,
-                        "steps": steps,
-                        "losses": train_means,
-                        "val": val,
-                        "eta_seconds": (sum(step_times[-50:]) / max(len(step_times[-50:]), 1))
-                        * steps
-                        * (config.epochs - epoch),
-                    }
-                )
-        finished += 1
-        env.barrier()
+    bar.close()
+    return _mean_losses(sums, seen, env)
 
-    summary: dict[str, Any] = {"run_dir": str(out), "epochs_run": finished, "world_size": env.world}
-    if env.main:
+
+def _mean_losses(sums: dict[str, float], seen: int, env: _Dist) -> dict[str, float]:
+    """Return the losses per window from this rank's window-weighted sums, summed over ranks."""
+    if env.world > 1:
+        keys = sorted(sums)
+        totals = torch.tensor(
+            [float(seen), *(sums[k] for k in keys)], dtype=torch.float64, device=env.device
+        )
+        dist.all_reduce(totals)
+        seen = int(totals[0])
+        sums = dict(zip(keys, totals[1:].cpu().tolist(), strict=True))
+    return {k: v / max(seen, 1) for k, v in sums.items()}
+
+
+def _validate(run: _Run, generator: CaMN, extractor: Any) -> dict[str, float | None]:
+    """Return the validation loss and FGD of the epoch's weights (None without val windows)."""
+    if not len(run.val_windows):
+        return {"loss": None, "fgd": None}
+    return evaluate(generator, run.val_windows, run.config, run.env.device, extractor=extractor)
+
+
+def _record_epoch(history: dict[str, Any], entry: dict[str, Any], metric: str) -> bool:
+    """Append an epoch to the history and return whether it is the best so far by ``metric``."""
+    history["epochs"].append(entry)
+    value = {
+        "val_fgd": entry["val"]["fgd"],
+        "val_loss": entry["val"]["loss"],
+        "train_loss": entry["train"].get("rec"),
+    }[metric]
+    best = history.get("best")
+    improved = value is not None and (best is None or value < best["value"])
+    if improved:
+        history["best"] = {"epoch": entry["epoch"], "metric": metric, "value": value}
+    return improved
+
+
+def _save_epoch(
+    run: _Run, models: _Models, history: dict[str, Any], epoch: int, *, improved: bool, keep: int
+) -> None:
+    """Write the epoch's checkpoint (and best.pt when improved), prune, write history and plot."""
+    out = run.out
+    state = _run_state(models.generator, run.config, run.data, epoch)
+    if improved:
+        _save({**state, "selection": history["best"]}, out / BEST)
+    state.update(
+        discriminator=models.discriminator.state_dict(),
+        optimizer=models.g_optimizer.state_dict(),
+        d_optimizer=models.d_optimizer.state_dict(),
+        rng=torch.get_rng_state(),
+        history=json.dumps(history),
+    )
+    (out / CHECKPOINTS).mkdir(exist_ok=True)
+    _save(state, out / CHECKPOINTS / f"epoch_{epoch:04d}.pt")
+    _prune(out / CHECKPOINTS, keep)
+    _write_json(out / HISTORY, history)
+    write_history_plot(history, out)
+
+
+def _report_epoch(
+    run: _Run,
+    entry: dict[str, Any],
+    improved: bool,
+    step_times: list[float],
+    steps: int,
+    on_progress: ProgressCallback | None,
+) -> None:
+    """Log the epoch's losses (a star when it is the best so far) and send its "epoch" event."""
+    epoch, epochs = entry["epoch"], run.config.epochs
+    train_means, val = entry["train"], entry["val"]
+    shown = ", ".join(
+        f"{k} {v:.4g}"
+        for k, v in {**train_means, **{f"val_{k}": v for k, v in val.items()}}.items()
+        if v is not None
+    )
+    run.say(f"epoch {epoch}/{epochs}: {shown}" + (" *" if improved else ""))
+    if on_progress is not None:
+        on_progress(
+            {
+                "event": "epoch",
+                "epoch": epoch,
+                "epochs": epochs,
+                "step": steps,
+                "steps": steps,
+                "losses": train_means,
+                "val": val,
+                "eta_seconds": _mean_step(step_times) * steps * (epochs - epoch),
+            }
+        )
+
+
+def _summary(run: _Run, history: dict[str, Any], finished: int) -> dict[str, Any]:
+    """Return what :func:`train` returns: the run's folder and epochs, and on rank 0 its results."""
+    out = run.out
+    summary: dict[str, Any] = {
+        "run_dir": str(out),
+        "epochs_run": finished,
+        "world_size": run.env.world,
+    }
+    if run.env.main:
         summary.update(
-            epochs=config.epochs,
+            epochs=run.config.epochs,
             best=history.get("best"),
             selection=history.get("selection"),
             history=str(out / HISTORY),
