@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from core_model.camn.data import TakeArrays
+from core_model.camn.takes import TakeArrays
 from core_model.fgd.data import ChannelLayout
 from core_model.fgd.train import autoencoder_fit_and_save, training_windows
 from core_model.skeleton import BEAT_TRAIN_JOINTS

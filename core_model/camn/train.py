@@ -35,15 +35,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from core_model.camn.config import CamnConfig, get_config
-from core_model.camn.data import (
-    CamnData,
-    Normalisation,
-    SpeakerMap,
-    Split,
-    Vocabulary,
-    WindowSet,
-    load_word_vectors,
-)
+from core_model.camn.data import CamnData
 from core_model.camn.discriminator import ConvDiscriminator
 from core_model.camn.losses import (
     discriminator_loss,
@@ -52,7 +44,11 @@ from core_model.camn.losses import (
     validation_loss,
 )
 from core_model.camn.model import CaMN
+from core_model.camn.normalisation import Normalisation
 from core_model.camn.plot import write_history_plot
+from core_model.camn.splits import Split
+from core_model.camn.vocabulary import SpeakerMap, Vocabulary, load_word_vectors
+from core_model.camn.windows import WindowSet
 
 RUN_FORMAT = "gesturelab-camn/1"
 CHECKPOINTS = "checkpoints"

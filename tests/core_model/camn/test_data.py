@@ -11,22 +11,13 @@ import sys
 import numpy as np
 import pytest
 
-from core_model.camn import data as camn_data
+from core_model.camn import takes as camn_takes
 from core_model.camn.config import TINY
-from core_model.camn.data import (
-    PAD,
-    UNK,
-    CamnData,
-    SpeakerMap,
-    TakeArrays,
-    Vocabulary,
-    WindowSet,
-    beat_split,
-    label_time_offset,
-    load_take,
-    load_word_vectors,
-    split_takes,
-)
+from core_model.camn.data import CamnData
+from core_model.camn.splits import beat_split, split_takes
+from core_model.camn.takes import TakeArrays, label_time_offset, load_take
+from core_model.camn.vocabulary import PAD, UNK, SpeakerMap, Vocabulary, load_word_vectors
+from core_model.camn.windows import WindowSet
 from core_model.formats import (
     normalize_word,
     read_bvh,
@@ -240,7 +231,7 @@ def test_second_build_reads_from_the_cache(beat_folder, tmp_path, monkeypatch):
         raise AssertionError(f"parsed {path} again")
 
     for name in ("read_bvh", "read_wav", "read_facial", "read_textgrid", "read_sem", "read_emo"):
-        monkeypatch.setattr(camn_data, name, refuse)
+        monkeypatch.setattr(camn_takes, name, refuse)
     second = CamnData.build(beat_folder, cache_dir=tmp_path)
     for stem, take in first.takes.items():
         again = second.takes[stem]
@@ -308,7 +299,7 @@ def _take_with_static_stretches() -> tuple[TakeArrays, np.ndarray]:
     ],
 )
 def test_static_filter_drops_exactly_its_windows(rule, expected):
-    from core_model.camn.data import Normalisation
+    from core_model.camn.normalisation import Normalisation
 
     take, mean_pose = _take_with_static_stretches()
     stats = Normalisation(mean=mean_pose, std=np.ones(141))
@@ -439,8 +430,10 @@ def test_word_vectors_from_a_fasttext_file(tmp_path):
 
 def test_config_data_and_package_do_not_import_torch():
     code = (
-        "import sys, core_model.camn, core_model.camn.data, core_model.camn.config, "
-        "core_model.camn.plot, core_model.camn.__main__; "
+        "import sys, core_model.camn, core_model.camn.data, core_model.camn.takes, "
+        "core_model.camn.splits, core_model.camn.vocabulary, core_model.camn.normalisation, "
+        "core_model.camn.windows, core_model.camn.config, core_model.camn.plot, "
+        "core_model.camn.__main__; "
         "assert 'torch' not in sys.modules, 'torch was imported'; "
         "print(core_model.camn.get_config('tiny').name)"
     )

@@ -12,7 +12,6 @@ import pytest
 import torch
 
 from core_model.camn.config import TINY
-from core_model.camn.data import Normalisation, SpeakerMap, TakeArrays, Vocabulary, load_take
 from core_model.camn.generate import (
     TrainedModel,
     generate_motion,
@@ -22,6 +21,9 @@ from core_model.camn.generate import (
     untrained,
     window_plan,
 )
+from core_model.camn.normalisation import Normalisation
+from core_model.camn.takes import TakeArrays, load_take
+from core_model.camn.vocabulary import SpeakerMap, Vocabulary
 from core_model.demo import make_demo_data
 from core_model.formats import read_bvh
 from core_model.skeleton import BEAT_TRAIN_JOINTS, rotation_channel_indices
