@@ -10,8 +10,8 @@ non-bootstrap part (point estimates, p-values, α, pairwise tests) is the report
 timed separately and added. Every replicate CI of the reference must equal ours to 1e-9, and
 every bootstrap p computed from the reference's replicates must equal ours.
 
-The baseline is core_model/stats/study_analysis.py as it was before issue 14 (git revision --baseline-rev,
-loaded from git): one SRGR column, method-level bootstrap intervals, independent-clip p-values.
+The baseline is the analysis as it was before issue 14 (studies/analysis.py at git revision
+--baseline-rev, loaded from git): one SRGR column, method-level bootstrap intervals, independent-clip p-values.
 It is timed in the same run, interleaved with today's report in the page's configuration (both
 SRGR normalisations, the second compared with L1 diversity too, within-method correlations,
 bootstrap p-values) and with today's report on the baseline's inputs; the ratios are printed.
@@ -42,22 +42,28 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from studies import analysis as sa  # noqa: E402
+from core_model.stats import study_analysis as sa  # noqa: E402
+from core_model.stats.study_analysis import descriptives, inputs  # noqa: E402
 
 TOLERANCE = 1e-9
 REPO = Path(__file__).resolve().parents[1]
-# The last commit before issue 14 changed the study analysis.
+# The last commit before issue 14 changed the study analysis, and where the analysis was then.
 BASELINE_REV = "0dcffbb"
+BASELINE_PATH = "studies/analysis.py"
+# The baseline's imports of modules that have moved since, and where they are now.
+BASELINE_MOVED = {"from annotator.agreement import": "from core_model.labels.agreement import"}
 
 
 def baseline_module(rev: str):
-    """Return core_model/stats/study_analysis.py at git revision `rev`, imported as its own module."""
+    """Return the study analysis at git revision `rev` (BASELINE_PATH), imported as its own module."""
     source = subprocess.run(
-        ["git", "-C", str(REPO), "show", f"{rev}:core_model/stats/study_analysis.py"],
+        ["git", "-C", str(REPO), "show", f"{rev}:{BASELINE_PATH}"],
         check=True,
         capture_output=True,
         text=True,
     ).stdout
+    for old, new in BASELINE_MOVED.items():
+        source = source.replace(old, new)
     path = Path(tempfile.mkdtemp(prefix="baseline-analysis-")) / "analysis_baseline.py"
     path.write_text(source)
     spec = importlib.util.spec_from_file_location("analysis_baseline", path)
@@ -69,13 +75,16 @@ def baseline_module(rev: str):
 
 def naive_bootstrap(ratings, metrics, questions, n_boot, seed):
     """Return {question: {name: replicate list}} computed with per-replicate Python loops."""
-    table = sa._parse_ratings(ratings)
-    index, columns = sa._parse_metrics(metrics)
+    table = inputs._parse_ratings(ratings)
+    index, columns = inputs._parse_metrics(metrics)
     out = {}
     for q in questions:
-        question = sa._question(table, table.questions.index(q))
+        question = inputs._question(table, table.questions.index(q))
         pidx, sidx = sa.draw_resamples(
-            question.n_participants, question.stimulus_method, n_boot, sa._question_seed(seed, q)
+            question.n_participants,
+            question.stimulus_method,
+            n_boot,
+            inputs._question_seed(seed, q),
         )
         metric = {
             name: [columns[name][index[sid]] for sid in question.stimuli]
@@ -142,12 +151,12 @@ def compare(ours, naive, questions, confidence):
             for kind in sa.KINDS
         ]
         for entry, replicates in entries:
-            ref, _, _ = sa._percentile_ci(np.array(replicates), confidence)
+            ref, _, _ = descriptives._percentile_ci(np.array(replicates), confidence)
             worst = max(worst, *np.abs(np.subtract(entry["ci_percentile"], ref)))
             estimate = entry.get("r", entry.get("diff"))
             worst = max(worst, abs(entry["p"] - naive_p(replicates, estimate)))
         first = ours["method_labels"][0]
-        ref, _, _ = sa._percentile_ci(np.array(reps[("method_mean", 0)]), confidence)
+        ref, _, _ = descriptives._percentile_ci(np.array(reps[("method_mean", 0)]), confidence)
         worst = max(worst, *np.abs(np.subtract(ours["methods"][first][q]["ci_two_way"], ref)))
     return worst
 

@@ -11,7 +11,7 @@ that draw.
 
 The reference does what one would write first: per number of participants and simulated study,
 draw the clip effects and metrics, then a Python loop over participants and their playlist slots
-drawing each rating, then core_model/stats/study_analysis.py's compare_methods (Wilcoxon or Mann–Whitney per
+drawing each rating, then core_model.stats.study_analysis's compare_methods (Wilcoxon or Mann–Whitney per
 pair, Holm) and correlations + williams_test on the clip means. It uses the same playlists (drawn
 once, not timed) and the same model, so the two estimate the same powers; the script prints both
 for the strongest pair and Williams' test. It also checks that our per-study p-values equal the
@@ -38,8 +38,8 @@ import scipy
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from studies import analysis as sa  # noqa: E402
-from studies import power as pw  # noqa: E402
+from core_model.stats import power as pw  # noqa: E402
+from core_model.stats import study_analysis as sa  # noqa: E402
 
 TOLERANCE = 1e-9
 
@@ -220,7 +220,7 @@ def main() -> None:
         )
     worst = check_against_analysis(design, assumptions, grid[-1], studies=5)
     print(
-        f"largest p-value difference vs core_model/stats/study_analysis.py on 5 of our studies at n "
+        f"largest p-value difference vs core_model.stats.study_analysis on 5 of our studies at n "
         f"{grid[-1]}: {worst:.2e} (tolerance {TOLERANCE:g})"
     )
     if worst > TOLERANCE:

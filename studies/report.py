@@ -193,7 +193,7 @@ def srgr_ranges(study: Study, methods: list) -> dict[str, Any]:
     }
 
 
-def study_analysis(
+def study_analysis_report(
     study: Study,
     *,
     n_boot: int = ANALYSIS_BOOT,

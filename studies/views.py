@@ -17,7 +17,7 @@ from studies import planning, selectors, services
 from studies.export import study_export_csv
 from studies.forms import PowerForm, QuestionForm, StimulusForm, StudyForm
 from studies.models import Stimulus, StimulusGeneration, Study
-from studies.report import analysis_sections, study_analysis
+from studies.report import analysis_sections, study_analysis_report
 
 # Simulated participants one planner request may cost (simulations × Σ participants): about a
 # second on the 2-core box (docs/BENCHMARKS.md); `manage.py study_power` has no limit.
@@ -219,7 +219,7 @@ def stimulus_preview(request: HttpRequest, slug: str, stimulus_id: int) -> HttpR
 def study_analysis_page(request: HttpRequest, slug: str) -> HttpResponse:
     study = get_object_or_404(Study, slug=slug)
     include_incomplete = request.GET.get("incomplete") == "1"
-    report = study_analysis(study, include_incomplete=include_incomplete)
+    report = study_analysis_report(study, include_incomplete=include_incomplete)
     context = {
         "study": study,
         "report": report,

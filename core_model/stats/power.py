@@ -2,7 +2,7 @@
 
 Given a study's design (its clips, each a method's clip of one speech segment, and how many clips a
 participant rates) and a model of one question's ratings, simulate many studies of n participants,
-run on each the tests the analysis runs (core_model/stats/study_analysis.py: per method pair a Wilcoxon
+run on each the tests the analysis runs (core_model/stats/study_analysis/comparisons.py: per method pair a Wilcoxon
 signed-rank or Mann–Whitney test on participant means, Holm's correction; Williams' test of
 whether the clip mean rating follows SRGR better than L1 diversity) and report, per n, the share
 of simulated studies in which each test rejects at α: its power, with a Clopper–Pearson interval

@@ -445,7 +445,7 @@ def test_a_fast_play_rule_excludes_from_the_analysis_and_the_csv(client, label_p
     import io
 
     from studies.export import study_export_csv
-    from studies.report import participant_label, study_analysis
+    from studies.report import participant_label, study_analysis_report
 
     study = make_study(label_project, slug="timing", max_fast_plays=1)
     hasty, careful = Client(), Client()
@@ -459,7 +459,7 @@ def test_a_fast_play_rule_excludes_from_the_analysis_and_the_csv(client, label_p
     fast_trials = list(fast_one.trials.order_by("seq")[:2])
     for trial in fast_trials:
         Trial.objects.filter(pk=trial.pk).update(play_wall_seconds=trial.stimulus.duration * 0.95)
-    report = study_analysis(study, n_boot=0)
+    report = study_analysis_report(study, n_boot=0)
     excluded = {e["participant"]: e["reason"] for e in report["excluded"]}
     assert list(excluded) == [participant_label(fast_one)]
     assert "2 fast plays" in excluded[participant_label(fast_one)]
@@ -481,7 +481,7 @@ def test_a_fast_play_rule_excludes_from_the_analysis_and_the_csv(client, label_p
     # Without the rule, nobody is left out.
     Study.objects.filter(pk=study.pk).update(max_fast_plays=None)
     study.refresh_from_db()
-    assert study_analysis(study, n_boot=0)["excluded"] == []
+    assert study_analysis_report(study, n_boot=0)["excluded"] == []
 
 
 def test_participant_typed_fields_cannot_run_as_formulas_in_the_csv(label_project):

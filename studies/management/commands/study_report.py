@@ -7,7 +7,7 @@ import json
 from django.core.management.base import BaseCommand, CommandError
 
 from studies.models import Study
-from studies.report import ANALYSIS_BOOT, ANALYSIS_SEED, missing_clips, study_analysis
+from studies.report import ANALYSIS_BOOT, ANALYSIS_SEED, missing_clips, study_analysis_report
 
 
 def _number(value, digits: int = 3) -> str:
@@ -48,7 +48,7 @@ class Command(BaseCommand):
         study = Study.objects.filter(slug=slug).first()
         if study is None:
             raise CommandError(f"no study {slug!r}")
-        report = study_analysis(
+        report = study_analysis_report(
             study,
             n_boot=options["n_boot"],
             seed=options["seed"],
