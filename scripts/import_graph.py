@@ -69,6 +69,18 @@ def import_graph(root: Path) -> Counter[tuple[str, str]]:
     return edges
 
 
+def mermaid(edges: Counter[tuple[str, str]]) -> str:
+    """Return the graph as a Mermaid flowchart, top to bottom, each edge labelled with its count."""
+    nodes = sorted({node for edge in edges for node in edge})
+    lines = ["flowchart TD"]
+    lines += [f"    {node.replace('.', '_')}[{node}]" for node in nodes]
+    lines += [
+        f"    {source.replace('.', '_')} -->|{n}| {target.replace('.', '_')}"
+        for (source, target), n in sorted(edges.items())
+    ]
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -78,11 +90,7 @@ def main() -> None:
     args = parser.parse_args()
     edges = import_graph(args.root)
     if args.mermaid:
-        print("flowchart TD")
-        for (source, target), n in sorted(edges.items()):
-            print(
-                f"    {source.replace('.', '_')}[{source}] -->|{n}| {target.replace('.', '_')}[{target}]"
-            )
+        print(mermaid(edges))
     else:
         for (source, target), n in sorted(edges.items()):
             print(f"{source} -> {target} ({n})")
