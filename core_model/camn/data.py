@@ -13,11 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from core_model.camn.config import CamnConfig
-from core_model.camn.normalisation import Normalisation
 from core_model.camn.splits import Split, split_takes
 from core_model.camn.takes import TakeArrays, discover_stems, load_take
 from core_model.camn.vocabulary import SpeakerMap, Vocabulary
 from core_model.camn.windows import WindowSet
+from core_model.normalisation import Normalisation
 
 
 @dataclass
@@ -66,7 +66,7 @@ class CamnData:
         if vocabulary is None:
             vocabulary = Vocabulary.from_takes(train, base=base_vocabulary)
         if normalisation is None:
-            normalisation = Normalisation.fit(train)
+            normalisation = Normalisation.fit([take.pose for take in train])
         if speakers is None:
             speakers = SpeakerMap.for_stems(stems)
         return cls(folder, takes, split, vocabulary, speakers, normalisation)

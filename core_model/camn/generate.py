@@ -26,12 +26,12 @@ import torch
 
 from core_model.camn.config import CamnConfig
 from core_model.camn.model import CaMN
-from core_model.camn.normalisation import Normalisation
 from core_model.camn.takes import TakeArrays, load_take
 from core_model.camn.train import BEST, latest_checkpoint, load_checkpoint, run_metadata
 from core_model.camn.vocabulary import SpeakerMap, Vocabulary
 from core_model.formats import BvhMotion, read_bvh, write_bvh
 from core_model.naming import parse_take_name
+from core_model.normalisation import Normalisation
 from core_model.skeleton import BEAT_TRAIN_JOINTS, rotation_channel_indices
 
 

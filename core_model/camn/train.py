@@ -44,11 +44,11 @@ from core_model.camn.losses import (
     validation_loss,
 )
 from core_model.camn.model import CaMN
-from core_model.camn.normalisation import Normalisation
 from core_model.camn.plot import write_history_plot
 from core_model.camn.splits import Split
 from core_model.camn.vocabulary import SpeakerMap, Vocabulary, load_word_vectors
 from core_model.camn.windows import WindowSet
+from core_model.normalisation import Normalisation
 
 RUN_FORMAT = "gesturelab-camn/1"
 CHECKPOINTS = "checkpoints"

@@ -15,9 +15,9 @@ from core_model.fgd.data import static_window_mask
 from core_model.fgd.data import windows as pose_windows
 
 if TYPE_CHECKING:
-    from core_model.camn.normalisation import Normalisation
     from core_model.camn.takes import TakeArrays
     from core_model.camn.vocabulary import SpeakerMap, Vocabulary
+    from core_model.normalisation import Normalisation
 
 
 def window_starts(n_frames: int, window: int, stride: int) -> list[int]:

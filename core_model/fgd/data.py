@@ -27,8 +27,6 @@ STATIC_WINDOW_DEG = 0.02
 #   none      - keep every window.
 STATIC_FILTERS: tuple[str, ...] = ("frozen", "reference", "none")
 DEFAULT_STATIC_FILTER = "frozen"
-# Dims that never move (zeroed channels) get std 1, so normalising them gives 0, not inf.
-_MIN_STD = 1e-6
 
 
 @dataclass(frozen=True)
@@ -152,35 +150,6 @@ def static_window_mask(
     else:
         centre = np.asarray(mean_pose, dtype=np.float64)
     return np.abs(batch - centre).mean(axis=(1, 2)) < threshold
-
-
-@dataclass(frozen=True)
-class Normalisation:
-    """Per-dim mean and std of the training frames (std floored so constant dims map to 0)."""
-
-    mean: np.ndarray
-    std: np.ndarray
-
-    @classmethod
-    def fit(cls, takes: Sequence[np.ndarray]) -> Normalisation:
-        """Return the statistics of all frames of ``takes``."""
-        frames = np.concatenate([np.asarray(t, dtype=np.float64) for t in takes])
-        std = frames.std(axis=0)
-        return cls(mean=frames.mean(axis=0), std=np.where(std < _MIN_STD, 1.0, std))
-
-    def apply(self, x: np.ndarray) -> np.ndarray:
-        """Return ``x`` (..., D) normalised, as float32."""
-        return ((x - self.mean) / self.std).astype(np.float32)
-
-    def save(self, path: Path) -> None:
-        """Write the statistics to ``path`` (.npz)."""
-        np.savez(path, mean=self.mean, std=self.std)
-
-    @classmethod
-    def load(cls, path: Path) -> Normalisation:
-        """Return the statistics written by :meth:`save`."""
-        with np.load(path) as data:
-            return cls(mean=data["mean"], std=data["std"])
 
 
 def write_json(path: Path, data: dict[str, object]) -> None:

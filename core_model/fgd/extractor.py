@@ -10,10 +10,11 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike
 
-from core_model.fgd.data import ChannelLayout, Normalisation, motion_frames, windows
+from core_model.fgd.data import ChannelLayout, motion_frames, windows
 from core_model.fgd.model import MotionAutoencoder
 from core_model.fgd.train import CHECKPOINT, MANIFEST, NORMALISATION
 from core_model.formats import BvhMotion
+from core_model.normalisation import Normalisation
 
 _BATCH = 1024
 

@@ -22,7 +22,6 @@ from core_model.fgd.data import (
     STRIDE,
     WINDOW,
     ChannelLayout,
-    Normalisation,
     load_takes,
     static_window_mask,
     windows,
@@ -30,6 +29,7 @@ from core_model.fgd.data import (
 )
 from core_model.fgd.model import MotionAutoencoder
 from core_model.metrics.motion import TRAIN_FPS
+from core_model.normalisation import Normalisation
 
 CHECKPOINT = "autoencoder.pt"
 NORMALISATION = "normalisation.npz"

@@ -299,7 +299,7 @@ def _take_with_static_stretches() -> tuple[TakeArrays, np.ndarray]:
     ],
 )
 def test_static_filter_drops_exactly_its_windows(rule, expected):
-    from core_model.camn.normalisation import Normalisation
+    from core_model.normalisation import Normalisation
 
     take, mean_pose = _take_with_static_stretches()
     stats = Normalisation(mean=mean_pose, std=np.ones(141))
@@ -431,7 +431,7 @@ def test_word_vectors_from_a_fasttext_file(tmp_path):
 def test_config_data_and_package_do_not_import_torch():
     code = (
         "import sys, core_model.camn, core_model.camn.data, core_model.camn.takes, "
-        "core_model.camn.splits, core_model.camn.vocabulary, core_model.camn.normalisation, "
+        "core_model.camn.splits, core_model.camn.vocabulary, core_model.normalisation, "
         "core_model.camn.windows, core_model.camn.config, core_model.camn.plot, "
         "core_model.camn.__main__; "
         "assert 'torch' not in sys.modules, 'torch was imported'; "

@@ -21,11 +21,11 @@ from core_model.camn.generate import (
     untrained,
     window_plan,
 )
-from core_model.camn.normalisation import Normalisation
 from core_model.camn.takes import TakeArrays, load_take
 from core_model.camn.vocabulary import SpeakerMap, Vocabulary
 from core_model.demo import make_demo_data
 from core_model.formats import read_bvh
+from core_model.normalisation import Normalisation
 from core_model.skeleton import BEAT_TRAIN_JOINTS, rotation_channel_indices
 
 from .conftest import ROOT
@@ -120,7 +120,7 @@ def test_a_two_minute_take_keeps_moving_to_the_end(tmp_path):
     stem = next(tmp_path.glob("*.bvh")).stem
     take = load_take(tmp_path, stem)
     assert take.n_frames == 1800
-    trained = untrained(TINY, Normalisation.fit([take]), seed=0)
+    trained = untrained(TINY, Normalisation.fit([take.pose]), seed=0)
     motion = generate_motion(trained, take)
     assert motion.shape == (1800, 141) and np.isfinite(motion).all()
     last = motion[-450:].reshape(450, 47, 3)
