@@ -224,7 +224,7 @@ def join(request: HttpRequest, token: str) -> HttpResponse:
 
 
 @staff_member_required
-def project_progress(request: HttpRequest, slug: str) -> HttpResponse:
+def project_progress_page(request: HttpRequest, slug: str) -> HttpResponse:
     project = get_object_or_404(AnnotationProject, slug=slug)
     progress = selectors.project_progress(project)
     join_url = request.build_absolute_uri(reverse("annotator:join", args=[project.join_token]))

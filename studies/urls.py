@@ -10,7 +10,7 @@ urlpatterns = [
     path("", views.study_list, name="list"),
     path("new/", views.study_new, name="new"),
     path("<slug:slug>/", views.study_detail, name="detail"),
-    path("<slug:slug>/questions/add/", views.question_add, name="question_add"),
+    path("<slug:slug>/questions/add/", views.question_add_page, name="question_add"),
     path("<slug:slug>/stimuli/add/", views.stimulus_add, name="stimulus_add"),
     path(
         "<slug:slug>/stimuli/<id:stimulus_id>/",
@@ -24,7 +24,7 @@ urlpatterns = [
     ),
     path(
         "<slug:slug>/generations/<id:generation_id>/remove/",
-        views.stimulus_generation_remove,
+        views.stimulus_generation_remove_view,
         name="stimulus_generation_remove",
     ),
     path("<slug:slug>/status/<str:action>/", views.study_status, name="status"),

@@ -85,7 +85,7 @@ def study_detail(request: HttpRequest, slug: str) -> HttpResponse:
 
 
 @staff_member_required
-def question_add(request: HttpRequest, slug: str) -> HttpResponse:
+def question_add_page(request: HttpRequest, slug: str) -> HttpResponse:
     study = get_object_or_404(Study, slug=slug)
     form = QuestionForm(request.POST or None)
     if request.method == "POST" and form.is_valid():
@@ -150,7 +150,9 @@ def stimulus_add(request: HttpRequest, slug: str) -> HttpResponse:
 
 @staff_member_required
 @require_POST
-def stimulus_generation_remove(request: HttpRequest, slug: str, generation_id: int) -> HttpResponse:
+def stimulus_generation_remove_view(
+    request: HttpRequest, slug: str, generation_id: int
+) -> HttpResponse:
     generation = get_object_or_404(StimulusGeneration, study__slug=slug, pk=generation_id)
     try:
         services.stimulus_generation_remove(generation=generation)
