@@ -7,6 +7,7 @@ import hashlib
 import io
 import re
 import secrets
+import string
 from typing import cast
 
 from django.contrib.auth import get_user_model
@@ -18,6 +19,16 @@ from annotator.models import AnnotationProject, RaterProfile
 _SAFE = re.compile(r"[^A-Za-z0-9_.@+-]")
 _USERNAME_MAX = 150
 _EXTERNAL_ID_MAX = cast(int, RaterProfile._meta.get_field("external_id").max_length)
+
+
+# Letters and digits only: a password starting with "-" or "=" would leave the CSV download
+# with a leading quote (the formula-injection rule) that raters would type in too.
+_PASSWORD_ALPHABET = string.ascii_letters + string.digits
+
+
+def _password_new(length: int = 14) -> str:
+    """Return a random password of letters and digits (about 83 bits at 14 characters)."""
+    return "".join(secrets.choice(_PASSWORD_ALPHABET) for _ in range(length))
 
 
 def _username_for(source: str, external_id: str) -> str:
@@ -104,7 +115,7 @@ def raters_invite(*, project: AnnotationProject, csv_text: str) -> list[tuple[st
                 user = user_model.objects.get(username=username)
                 project.annotators.add(user)
                 continue
-            password = secrets.token_urlsafe(9)
+            password = _password_new()
             user = user_model.objects.create_user(username=username, email=email, password=password)
             RaterProfile.objects.create(user=user, source=RaterProfile.Source.INVITE)
             project.annotators.add(user)

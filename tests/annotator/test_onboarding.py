@@ -166,3 +166,11 @@ def test_a_join_link_from_before_the_annotation_prefix_is_sent_on_with_its_query
     response = client.get("/join/abc123/?PROLIFIC_PID=p-7")
     assert response.status_code == 301
     assert response["Location"] == "/annotation/join/abc123/?PROLIFIC_PID=p-7"
+
+
+def test_invited_raters_passwords_are_letters_and_digits_so_the_csv_keeps_them_verbatim():
+    from annotator.services.onboarding import _password_new
+
+    passwords = {_password_new() for _ in range(500)}
+    assert len(passwords) == 500
+    assert all(len(p) == 14 and p.isascii() and p.isalnum() for p in passwords)
