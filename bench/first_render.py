@@ -7,7 +7,7 @@ take: 120 fps BVH, 16 kHz WAV, TextGrid words) imported with `manage.py import_t
 prepares the 30 fps playback motion), and a rater's assignment with 200 segments written
 through `annotator.services.segments.segment_put` (levels, flags, keywords on the words they cover).
 The deployment server (gunicorn, debug off, static files collected and served by WhiteNoise)
-runs on a loopback port; Debian's Chromium opens `/annotate/<id>/` logged in as the rater.
+runs on a loopback port; Debian's Chromium opens `/annotation/annotate/<id>/` logged in as the rater.
 
 Measured per load, from navigation start (performance.now() in the page):
   ready  — `#tool[data-ready="true"]` (a MutationObserver in an init script)
@@ -255,7 +255,7 @@ def urllib_reference(base: str, cookies: dict[str, str], assignment: int) -> flo
             return response.read()
 
     started = time.perf_counter()
-    get(f"/annotate/{assignment}/")
+    get(f"/annotation/annotate/{assignment}/")
     detail = json.loads(get(f"/api/assignments/{assignment}"))
     media = detail["take"]["media"]
     get(media["audio"], {"Range": "bytes=0-1"})
@@ -308,7 +308,7 @@ def main() -> None:
         port = free_port()
         server = start_server(env, port)
         base = f"http://127.0.0.1:{port}"
-        url = f"{base}/annotate/{info['assignment']}/"
+        url = f"{base}/annotation/annotate/{info['assignment']}/"
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             try:

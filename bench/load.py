@@ -183,7 +183,7 @@ def _annotator(port: int, account: list, begin: float, stop: float, log: list, p
     time.sleep(max(0.0, begin - time.monotonic()))
     client = Client(port, log, {"sessionid": session})
     try:
-        client.page(f"/annotate/{assignment}/")
+        client.page(f"/annotation/annotate/{assignment}/")
         _, _, data = client.timed("GET", f"/api/assignments/{assignment}")
         for url in json.loads(data)["take"]["media"].values():
             if url:

@@ -93,7 +93,7 @@ class Rater:
     def open_next_take(self, slug: str) -> None:
         """From the project page, as a rater would: click 'Annotate the next take'."""
         page = self.page
-        page.goto(f"{self.base}/projects/{slug}/")
+        page.goto(f"{self.base}/annotation/projects/{slug}/")
         page.click("#start-work")
         page.wait_for_url(re.compile(r".*/annotate/\d+/$"))
         page.wait_for_selector("#tool[data-ready=true]", timeout=30_000)
@@ -267,10 +267,10 @@ def emotion_session(rater: Rater) -> list[dict]:
 
 def staff_session(rater: Rater) -> None:
     page = rater.page
-    page.goto(f"{rater.base}/projects/demo-semantic/progress/")
+    page.goto(f"{rater.base}/annotation/projects/demo-semantic/progress/")
     page.wait_for_selector("#progress")
     rater.shot("progress.png")
-    page.goto(f"{rater.base}/projects/demo-semantic/agreement/")
+    page.goto(f"{rater.base}/annotation/projects/demo-semantic/agreement/")
     page.wait_for_load_state("networkidle")
     # The whole report: the pooled table, then the per-rater and per-take plots below it.
     rater.shot("agreement.png", max_height=1400)
