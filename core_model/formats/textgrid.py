@@ -37,9 +37,20 @@ _TOKEN = re.compile(
     r'(?P<string>"(?:[^"]|"")*")'
     r"|(?P<flag><(?:exists|absent)>)"
     r"|(?P<number>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
-    r"|(?P<index>\[\s*\d*\s*\])",
+    r"|(?P<index>\[\s*\d*\s*\])"
+    # Anything else where a value belongs ("xmax = soon", a short TextGrid's "nan" line) is a
+    # token too, so that the error names its own line and quotes it.
+    r"|(?<==)[ \t]*(?P<other>(?![+-]?\.?\d|[\"<])[^\s]+)"
+    r"|(?m:^[ \t]*(?P<bare>(?![+-]?\.?\d|[\"<\[])[^\s\[\]:=]+)[ \t]*$)",
     re.DOTALL | re.ASCII,
 )
+
+
+def _shown(value: str) -> str:
+    """Return a token as an error quotes it: its first line, at most 40 characters, quoted."""
+    first = value.split("\n", 1)[0]
+    cut = first[:40] + ("…" if len(first) > 40 or "\n" in value else "")
+    return cut if cut.startswith('"') else f"'{cut}'"
 
 
 class _Tokens:
@@ -55,7 +66,8 @@ class _Tokens:
                 continue
             line += text.count("\n", last, m.start())
             last = m.start()
-            self.items.append((m.lastgroup, m.group(), line))
+            kind = "other" if m.lastgroup in ("other", "bare") else m.lastgroup
+            self.items.append((kind, m.group(m.lastgroup), line))
         self.last_line = line + text.count("\n", last)
         self.pos = 0
 
@@ -63,15 +75,29 @@ class _Tokens:
         if self.pos >= len(self.items):
             raise FormatError(self.path, f"truncated TextGrid: {what} missing", line=self.last_line)
         got_kind, value, line = self.items[self.pos]
+        if got_kind != kind and self.pos and self._runs_over_lines(self.pos - 1):
+            # A label missing its closing quote swallowed the lines up to the next quote.
+            start_line = self.items[self.pos - 1][2]
+            raise FormatError(
+                self.path,
+                f"malformed TextGrid: the text {_shown(self.items[self.pos - 1][1])} runs from "
+                f"line {start_line} to line {line}: is its closing quote missing?",
+                line=start_line,
+            )
         if got_kind != kind:
             raise FormatError(
-                self.path, f"malformed TextGrid: expected {what}, found {value[:40]}", line=line
+                self.path, f"malformed TextGrid: expected {what}, found {_shown(value)}", line=line
             )
         self.pos += 1
         if kind == "number" and not math.isfinite(float(value)):
             # "1e999" (or 400 nines) is a number token that overflows to inf.
             raise FormatError(self.path, f"malformed TextGrid: {what} is out of range", line=line)
         return value[1:-1].replace('""', '"') if kind == "string" else value
+
+    def _runs_over_lines(self, index: int) -> bool:
+        """Return True when the token at index is a text spanning lines (a label has none)."""
+        kind, value, _ = self.items[index]
+        return kind == "string" and "\n" in value
 
     def time(self, what: str) -> float:
         """Take a time in seconds; FormatError naming it when it is negative."""
@@ -96,6 +122,22 @@ class _Tokens:
 
 
 _Tier = tuple[str, list[tuple[float, float, str]]]  # (class, [(start, end, label)])
+
+
+def _check_no_overlap(intervals: list[tuple[float, float, int, int]], tier: str, path: str) -> None:
+    """Raise FormatError at the later of two intervals of a tier that overlap in time.
+
+    Intervals may come in any order (they are read back sorted), but never overlap.
+    """
+    ordered = sorted(intervals)
+    for (_, end, before, _), (start, _, number, line) in zip(ordered, ordered[1:], strict=False):
+        if start < end:
+            raise FormatError(
+                path,
+                f"malformed TextGrid: interval {number} of tier {tier!r} starts at {start:g} s, "
+                f"before interval {before} ends ({end:g} s): intervals of a tier may not overlap",
+                line=line,
+            )
 
 
 def _check_structure(text: str, path: str) -> list[_Tier]:
@@ -131,10 +173,12 @@ def _check_structure(text: str, path: str) -> list[_Tier]:
         tokens.time(f"the end time of tier {name!r}")
         size = tokens.count(f"the size of tier {name!r}")
         entries = []
+        starts: list[tuple[float, float, int, int]] = []  # (start, end, number, line)
         for i in range(1, size + 1):
             where = f"of {'interval' if kind == 'IntervalTier' else 'point'} {i} of tier {name!r}"
             interval = kind == "IntervalTier"
             start = end = tokens.time(f"the {'start ' if interval else ''}time {where}")
+            start_line = tokens.items[tokens.pos - 1][2]
             if interval:
                 end = tokens.time(f"the end time {where}")
                 if end < start:
@@ -145,6 +189,9 @@ def _check_structure(text: str, path: str) -> list[_Tier]:
                         line=tokens.items[tokens.pos - 1][2],
                     )
             entries.append((start, end, tokens.take("string", f"the label {where}")))
+            starts.append((start, end, i, start_line))
+        if kind == "IntervalTier":
+            _check_no_overlap(starts, name, path)
         tiers.append((kind, entries))
     if tokens.pos < len(tokens.items):
         raise FormatError(

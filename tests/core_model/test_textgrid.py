@@ -149,11 +149,49 @@ def test_truncated_files_are_errors_at_every_cut(tmp_path, make):
         assert err.value.line is not None
 
 
-def test_malformed_value_names_its_line(tmp_path):
-    text = long_textgrid([("IntervalTier", "words", WORDS)]).replace("xmax = 1.25", "xmax = soon")
+@pytest.mark.parametrize("value", ["soon", "nan", "inf"])
+def test_malformed_value_names_its_own_line_and_quotes_it(tmp_path, value):
+    text = long_textgrid([("IntervalTier", "words", WORDS)]).replace(
+        "xmax = 1.25", f"xmax = {value}"
+    )
     with pytest.raises(FormatError) as err:
         read_textgrid(write(tmp_path, text))
-    assert err.value.line == 22 and "expected the end time of interval 2" in err.value.reason
+    assert f"xmax = {value}" in text.split("\n")[err.value.line - 1]
+    assert err.value.reason == (
+        f"malformed TextGrid: expected the end time of interval 2 of tier 'words', found '{value}'"
+    )
+
+
+def test_a_stray_value_line_in_a_short_textgrid_names_its_line(tmp_path):
+    text = short_textgrid([("IntervalTier", "words", [(0, 1.25, "one"), (1.25, 4, "two")])])
+    text = text.replace('"words"\n0\n4\n2\n', '"words"\n0\n4\n2\nnan\n')
+    with pytest.raises(FormatError) as err:
+        read_textgrid(write(tmp_path, text))
+    assert text.split("\n")[err.value.line - 1] == "nan"
+    assert err.value.reason.endswith("found 'nan'")
+
+
+@pytest.mark.parametrize("make", [long_textgrid, short_textgrid])
+def test_overlapping_intervals_are_named_at_the_later_ones_line(tmp_path, make):
+    text = make([("IntervalTier", "words", [(0, 1.5, "one"), (1.25, 4, "two")])])
+    with pytest.raises(FormatError) as err:
+        read_textgrid(write(tmp_path, text))
+    assert err.value.reason == (
+        "malformed TextGrid: interval 2 of tier 'words' starts at 1.25 s, before interval 1 "
+        "ends (1.5 s): intervals of a tier may not overlap"
+    )
+    assert "1.25" in text.split("\n")[err.value.line - 1]
+
+
+def test_a_label_missing_its_closing_quote_is_named_where_it_starts(tmp_path):
+    text = long_textgrid([("IntervalTier", "words", WORDS)])
+    label = next(w for _, _, w in WORDS if w)
+    broken = text.replace(f'text = "{label}"', f'text = "{label}', 1)
+    with pytest.raises(FormatError) as err:
+        read_textgrid(write(tmp_path, broken))
+    assert f'text = "{label}' in broken.split("\n")[err.value.line - 1]
+    assert "is its closing quote missing?" in err.value.reason
+    assert f'the text "{label}' in err.value.reason
 
 
 @pytest.mark.parametrize("value", ["1e999", "9" * 400])
