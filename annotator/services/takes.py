@@ -75,6 +75,12 @@ class ImportOutcome:
         return line
 
 
+def _name_from_slug(slug: str) -> str:
+    """Return a readable project name for a slug: "beat-semantic_v2" → "Beat semantic v2"."""
+    words = slug.replace("_", " ").replace("-", " ").split()
+    return " ".join(words).capitalize() if words else slug
+
+
 def project_get_or_create(
     *, slug: str, kind: str, name: str = "", raters_per_take: int | None = None
 ) -> tuple[AnnotationProject, bool]:
@@ -89,7 +95,7 @@ def project_get_or_create(
                     f"project {slug!r} exists and is a {project.kind} project, not {kind}"
                 )
             return project, False
-        project = AnnotationProject(slug=slug, kind=kind, name=name or slug)
+        project = AnnotationProject(slug=slug, kind=kind, name=name or _name_from_slug(slug))
         if raters_per_take is not None:
             project.raters_per_take = raters_per_take
         project.full_clean()
@@ -229,11 +235,15 @@ def _existing_take_link(
     stored = dict(existing.files.filter(kind__in=MEDIA_KINDS).values_list("kind", "sha256"))
     offered = {kind: digest for kind, digest in file_hashes.items() if kind in MEDIA_KINDS}
     if stored != offered:
+        holders = sorted(existing.projects.values_list("slug", flat=True))
+        where = f" (in {', '.join(holders)})" if holders else " (in no project)"
         return ImportOutcome(
             stem=existing.stem,
             status="failed",
-            message="a different take with this stem is already imported (files differ); "
-            "rename the stem or delete the old take first",
+            message=f"a different take with this stem is already imported{where}: its files "
+            "differ from these; give the new take's files another stem (e.g. "
+            f"{existing.stem}_v2.bvh, .wav, .TextGrid, …) or delete the old take in the admin "
+            "first",
         )
     if project is None or ProjectTake.objects.filter(project=project, take=existing).exists():
         return ImportOutcome(stem=existing.stem, status="unchanged", message="already imported")

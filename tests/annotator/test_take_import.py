@@ -127,7 +127,27 @@ def test_changed_files_under_an_imported_stem_are_refused(demo_dir):
         handle.write("\n")
     outcomes = {o.stem: o for o in takes_import_dir(root=demo_dir, project=None)}
     assert outcomes[stem].failed
-    assert "already imported (files differ)" in outcomes[stem].message
+    assert outcomes[stem].message == (
+        "a different take with this stem is already imported (in demo): its files differ from "
+        f"these; give the new take's files another stem (e.g. {stem}_v2.bvh, .wav, .TextGrid, …) "
+        "or delete the old take in the admin first"
+    )
+
+
+def test_a_log_gets_one_line_per_take_and_no_carriage_returns(demo_dir):
+    output = _run_import(demo_dir)
+    assert "\r" not in output
+    take_lines = [line for line in output.splitlines() if line.startswith("[")]
+    assert [line.split("]")[0] for line in take_lines] == [
+        f"[{n}/{len(_stems(demo_dir))}" for n in range(1, len(_stems(demo_dir)) + 1)
+    ]
+
+
+def test_a_project_made_on_import_gets_a_readable_name():
+    project, created = project_get_or_create(slug="beat-semantic_v2", kind="semantic")
+    assert created and project.name == "Beat semantic v2"
+    named, _ = project_get_or_create(slug="other", kind="semantic", name="My own name")
+    assert named.name == "My own name"
 
 
 def test_failure_during_the_write_leaves_no_rows_and_no_files(demo_dir, monkeypatch, settings):

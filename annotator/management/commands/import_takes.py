@@ -35,8 +35,11 @@ class Command(BaseCommand):
 
         def progress(number: int, total: int, outcome: ImportOutcome | None, stem: str) -> None:
             if outcome is None:
-                self.stdout.write(f"[{number}/{total}] {stem} …", ending="\r")
-                self.stdout.flush()
+                # A terminal shows the take being read until its outcome overwrites the line; a
+                # log or pipe gets the outcome lines only (no carriage-return residue).
+                if self.stdout.isatty():
+                    self.stdout.write(f"[{number}/{total}] {stem} …", ending="\r")
+                    self.stdout.flush()
             else:
                 style = self.style.ERROR if outcome.failed else self.style.SUCCESS
                 self.stdout.write(f"[{number}/{total}] " + style(outcome.as_line()))
