@@ -14,6 +14,7 @@ from annotator.services.label_import import (
     keyword_occurrence,
     labels_write,
 )
+from annotator.services.segments import TOUCH_TOLERANCE_S
 from core_model.formats import (
     BEAT_LABEL_FPS,
     EMOTION_NAMES,
@@ -163,6 +164,8 @@ def via3_import(*, project: AnnotationProject, username: str, document: dict) ->
         raise _via_error("attributes", f"no attribute named '{wanted}'")
     label_attr = document["attribute"][by_name[wanted]]
     options = label_attr.get("options", {})
+    related_id = by_name.get("related") if semantic else None
+    related_options = document["attribute"][related_id].get("options", {}) if related_id else {}
     takes = {t.stem: t for t in project.takes.all()}
     view_take: dict[str, Take] = {}
     for vid, view in document["view"].items():
@@ -178,6 +181,7 @@ def via3_import(*, project: AnnotationProject, username: str, document: dict) ->
         take.stem: TakeLabels(take=take, path=Path(f"{take.stem}.via3"), rows=[])
         for take in view_take.values()
     }
+    spans: dict[str, list[tuple[float, float, str]]] = {stem: [] for stem in parsed}
     for mid, item in sorted(document["metadata"].items()):
         vid, z = item.get("vid"), item.get("z")
         if vid not in view_take:
@@ -185,27 +189,62 @@ def via3_import(*, project: AnnotationProject, username: str, document: dict) ->
         if not (isinstance(z, list) and len(z) == 2 and all(isinstance(v, int | float) for v in z)):
             raise _via_error(f"metadata {mid}", "not a temporal segment [t0, t1]")
         start, end = float(z[0]), float(z[1])
-        if not 0 <= start <= end:
-            raise _via_error(f"metadata {mid}", f"needs 0 ≤ start ≤ end, got {z}")
+        if not 0 <= start < end:
+            raise _via_error(f"metadata {mid}", f"needs 0 ≤ start < end, got {z}")
         values = item.get("av") or {}
         option = values.get(by_name[wanted])
-        label = options.get(str(option)) if option is not None else None
+        # An option id (the export's, VIA's radio/select attributes) or the label itself (VIA's
+        # default TEXT attribute, or what typing a timeline name stores).
+        label = options.get(str(option), option) if option is not None else None
         take = view_take[vid]
         labels = parsed[take.stem]
+        spans[take.stem].append((start, end, mid))
         if semantic:
             if label not in SEM_LEVEL_LABELS and label not in SEM_FLAG_LABELS:
                 raise _via_error(f"metadata {mid}", f"no level chosen (got {option!r})")
             level = SEM_LEVEL_LABELS.index(label) if label in SEM_LEVEL_LABELS else None
             labels.rows.append(SemRow(label=label, start=start, end=end, score=(level or 0) / 10))
+            labels.related.append(
+                _via_related(values.get(related_id), related_options, where=f"metadata {mid}")
+                if related_id
+                else None
+            )
             text = values.get(by_name.get("keywords", ""), "") or ""
             labels.keywords.append(_via_keywords(text, take, start, end, where=f"metadata {mid}"))
         else:
             if label not in EMOTION_NAMES:
                 raise _via_error(f"metadata {mid}", f"no emotion chosen (got {option!r})")
             labels.rows.append(EmoRow(start=start, end=end, class_id=EMOTION_NAMES.index(label)))
+    if not project.allow_overlaps:
+        for stem, segments in spans.items():
+            _via_no_overlap(stem, segments)
     result = [labels for labels in parsed.values() if labels.rows]
     labels_write(project=project, username=username, parsed=result)
     return result
+
+
+def _via_related(value: object, options: dict, *, where: str) -> bool | None:
+    """Return a VIA segment's "related" answer (option id or text), None when not given."""
+    if value is None or value == "":
+        return None
+    text = str(options.get(str(value), value)).strip().lower()
+    if text in ("yes", "1", "true"):
+        return True
+    if text in ("no", "0", "false"):
+        return False
+    raise _via_error(where, f"related must be yes or no (got {value!r})")
+
+
+def _via_no_overlap(stem: str, segments: list[tuple[float, float, str]]) -> None:
+    """Raise unless one rater's segments on a take stay apart, as the tool keeps them."""
+    ordered = sorted(segments)
+    for (start_a, end_a, mid_a), (start_b, end_b, mid_b) in zip(ordered, ordered[1:], strict=False):
+        if start_b < end_a - TOUCH_TOLERANCE_S:
+            raise _via_error(
+                f"metadata {mid_b}",
+                f"{start_b:g}–{end_b:g} s overlaps metadata {mid_a} ({start_a:g}–{end_a:g} s) on "
+                f"{stem}; one rater's segments may not overlap (nothing was imported)",
+            )
 
 
 def _via_keywords(text: str, take: Take, start: float, end: float, *, where: str) -> list[int]:

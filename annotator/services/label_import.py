@@ -35,6 +35,9 @@ class TakeLabels:
     rows: list  # SemRow | EmoRow
     keywords: list[list[int]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    # Per row, whether the rater said the gesture relates to the speech (None: not said, so it
+    # follows the level as in BEAT's files: level 2 and up is related).
+    related: list[bool | None] = field(default_factory=list)
 
 
 def keyword_occurrence(
@@ -176,13 +179,14 @@ def labels_write(
 def _segments_create(assignment: Assignment, labels: TakeLabels, kind: str) -> None:
     duration = labels.take.duration
     segments = []
-    for row in labels.rows:
+    for number, row in enumerate(labels.rows):
         start, end = round(min(row.start, duration), 3), round(min(row.end, duration), 3)
         segment = Segment(assignment=assignment, start=start, end=end)
         if kind == AnnotationProject.Kind.SEMANTIC:
+            said = labels.related[number] if number < len(labels.related) else None
             segment.level = row.level
             segment.flag = row.label if row.level is None else ""
-            segment.related = None if row.level is None else row.level >= 2
+            segment.related = said if said is not None or row.level is None else row.level >= 2
         else:
             segment.emotion = row.class_id
         segments.append(segment)

@@ -26,7 +26,9 @@ def _segments(slug, rater):
     for assignment in Assignment.objects.filter(project__slug=slug, rater__username=rater):
         for s in assignment.segments.order_by("start").prefetch_related("keywords"):
             words = sorted(w.index for w in s.keywords.all())
-            rows.append((assignment.take.stem, s.start, s.end, s.level, s.flag, s.emotion, words))
+            rows.append(
+                (assignment.take.stem, s.start, s.end, s.level, s.flag, s.related, s.emotion, words)
+            )
     return sorted(rows)
 
 
@@ -101,3 +103,68 @@ def test_eaf_has_a_tier_per_rater_and_the_fused_track(demo_dir, tmp_path):
             if s.keywords.exists()
         )
         assert sorted((start, end) for start, end, *_ in refs) == with_keywords
+
+
+def _exported(demo_dir, tmp_path, rater="rater_a"):
+    make_project(demo_dir, slug="a")
+    _import(demo_dir, "a", rater)
+    return via3_export(project=AnnotationProject.objects.get(slug="a"), username=rater)
+
+
+def _import_document(tmp_path, document, *, slug="b", rater="copy"):
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(document))
+    call_command("import_via3", slug, str(path), rater=rater, stdout=io.StringIO())
+
+
+def test_via3_related_answer_is_kept_as_the_rater_gave_it(demo_dir, tmp_path):
+    document = _exported(demo_dir, tmp_path)
+    ids = {a["aname"]: aid for aid, a in document["attribute"].items()}
+    level, related = ids["level"], ids["related"]
+    graded = [m for m in document["metadata"].values() if int(m["av"].get(level, 0) or 0) >= 2]
+    assert graded, "the demo rater has no segment of level 2 or more"
+    graded[0]["av"][related] = "0"  # "no", by option id
+    if len(graded) > 1:
+        graded[1]["av"][related] = "no"  # the same, as the option's text
+    make_project(demo_dir, slug="b")
+    _import_document(tmp_path, document)
+    not_related = {
+        (s.start, s.end)
+        for s in Assignment.objects.get(
+            project__slug="b", take__stem=_stem_of(document, graded[0])
+        ).segments.filter(related=False)
+    }
+    assert (round(graded[0]["z"][0], 3), round(graded[0]["z"][1], 3)) in not_related
+
+
+def _stem_of(document, item):
+    fid = document["view"][item["vid"]]["fid_list"][0]
+    return document["file"][fid]["fname"].rsplit(".", 1)[0]
+
+
+def test_via3_level_given_as_its_label_text_is_read(demo_dir, tmp_path):
+    document = _exported(demo_dir, tmp_path)
+    level = next(aid for aid, a in document["attribute"].items() if a["aname"] == "level")
+    options = document["attribute"][level]["options"]
+    for item in document["metadata"].values():
+        if item["av"].get(level) in options:
+            item["av"][level] = options[item["av"][level]]  # '10_metaphoric_h', not '10'
+    make_project(demo_dir, slug="b")
+    _import_document(tmp_path, document)
+    assert _segments("b", "copy") == _segments("a", "rater_a")
+
+
+def test_via3_overlapping_segments_are_refused_naming_them_and_nothing_is_written(
+    demo_dir, tmp_path
+):
+    document = _exported(demo_dir, tmp_path)
+    first_view = next(iter(document["view"]))
+    mine = sorted(
+        (m["z"][0], mid) for mid, m in document["metadata"].items() if m["vid"] == first_view
+    )
+    (_, earlier), (_, later) = mine[0], mine[1]
+    document["metadata"][later]["z"][0] = document["metadata"][earlier]["z"][1] - 0.2
+    make_project(demo_dir, slug="b")
+    with pytest.raises(CommandError, match=rf"metadata {later}: .* overlaps metadata {earlier}"):
+        _import_document(tmp_path, document)
+    assert not Assignment.objects.filter(rater__username="copy").exists()
