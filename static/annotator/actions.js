@@ -3,6 +3,7 @@
 // annotation state and the views. Read-only checks are the key map's (installKeys).
 
 import { formatTime } from "../timeline/viewport.js";
+import { KEYWORD_CONTEXT_S, keywordOffered } from "./panel.js";
 
 /**
  * Return the actions object for installKeys, plus the pending-start marker it keeps.
@@ -15,7 +16,7 @@ import { formatTime } from "../timeline/viewport.js";
  *   timeline: import("../timeline/timeline.js").Timeline,
  *   player: { resetView(): void },
  *   help: { toggle(show?: boolean): void, isOpen(): boolean },
- *   words: { index: number, start: number, end: number }[],
+ *   words: { index: number, start: number, end: number, text: string }[],
  *   pendingNode: HTMLElement,
  *   fps: number,
  *   readOnly: boolean,
@@ -223,6 +224,14 @@ export function createActions(tool) {
       const word = words.find((w) => w.start <= t && t <= w.end);
       if (!word) {
         showMessage("No word under the playhead.", "warn");
+        return;
+      }
+      // A chosen keyword can always be taken off; a new one must be among the words offered.
+      if (!s.keywords.includes(word.index) && !keywordOffered(word, s)) {
+        showMessage(
+          `“${word.text}” is more than ${KEYWORD_CONTEXT_S} s from this segment: move the playhead to a word near it.`,
+          "warn",
+        );
         return;
       }
       panel.toggleKeyword(s.id, word.index);

@@ -9,6 +9,17 @@ import { formatTime } from "../timeline/viewport.js";
 export const KEYWORD_CONTEXT_S = 2;
 
 /**
+ * Whether a word is offered as a keyword of a segment: it reaches into the segment or within
+ * KEYWORD_CONTEXT_S seconds of its edges.
+ * @param {{start: number, end: number}} word
+ * @param {{start: number, end: number}} segment
+ * @returns {boolean}
+ */
+export function keywordOffered(word, segment) {
+  return word.end >= segment.start - KEYWORD_CONTEXT_S && word.start <= segment.end + KEYWORD_CONTEXT_S;
+}
+
+/**
  * @typedef {import("./state.js").Segment} Segment
  * @typedef {{ index: number, start: number, end: number, text?: string }} Word
  */
@@ -251,7 +262,7 @@ export class Panel {
   /** @param {Segment} s */
   _keywords(s) {
     const chosen = new Set(s.keywords);
-    const near = this.words.filter((w) => w.end >= s.start - KEYWORD_CONTEXT_S && w.start <= s.end + KEYWORD_CONTEXT_S);
+    const near = this.words.filter((w) => keywordOffered(w, s));
     const chips = near.map((w) => {
       const inside = w.end > s.start && w.start < s.end;
       return button(w.text, {

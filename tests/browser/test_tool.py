@@ -646,3 +646,31 @@ def test_a_ten_minute_take_loads_and_plays_smoothly(live_server, page, demo):
     t = current_time(page)
     expect(page.locator("#tool-frame")).to_have_text(f"frame {round(t * 30)}")
     assert Segment.objects.filter(assignment=assignment).count() == 0  # nothing was written
+
+
+def test_k_adds_only_a_word_offered_near_the_segment(live_server, page, demo):
+    log_in(page, live_server, demo)
+    assignment = open_tool(page, live_server)
+    words = page.evaluate("window.gesturelab.detail.words")
+    last = max(words, key=lambda w: w["end"])  # the demo's 8 s take speaks until ~3 s
+    assert last["end"] < 4
+
+    def k_at(word):
+        page.evaluate(f"window.gesturelab.audio.currentTime = {(word['start'] + word['end']) / 2}")
+        page.keyboard.press("k")
+
+    mark_segment(page, 2)  # [2, 3] s: the last word is offered
+    k_at(last)
+    chip = page.locator(f'#keyword-chips button[data-index="{last["index"]}"]')
+    expect(chip).to_have_attribute("aria-pressed", "true")
+    mark_segment(page, 7)  # [7, 8] s, now selected: words before 5 s are not offered
+    k_at(last)
+    expect(page.locator("#tool-message")).to_contain_text(
+        f"“{last['text']}” is more than 2 s from this segment"
+    )
+    expect(page.locator("#keyword-chips button[aria-pressed=true]")).to_have_count(0)
+    wait_saved(page)
+    stored = sorted(
+        (s.start, [w.index for w in s.keywords.all()]) for s in live_segments(assignment)
+    )
+    assert stored == [(2.0, [last["index"]]), (7.0, [])]
