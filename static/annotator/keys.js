@@ -397,15 +397,27 @@ function isTyping(target) {
   return tag === "select";
 }
 
+// The actions the help overlay lets through: closing it (Esc, ? or h).
+export const OVERLAY_ACTIONS = new Set(["cancel", "help"]);
+
 /**
  * Listen for keys on `target` (the document) and call actions[binding.action](arg, binding).
  * Keys typed into text inputs are left alone, except Escape (blurs the input).
+ * While isOverlayOpen() (the help), only the OVERLAY_ACTIONS act: the keys behind it do nothing.
  * @param {{
  *   target?: EventTarget, bindings: Binding[], actions: Record<string, (...args: any[]) => unknown>,
  *   isReadOnly?: () => boolean, onBlocked?: (binding: Binding) => void,
+ *   isOverlayOpen?: () => boolean,
  * }} options
  */
-export function installKeys({ target = document, bindings, actions, isReadOnly = () => false, onBlocked = () => {} }) {
+export function installKeys({
+  target = document,
+  bindings,
+  actions,
+  isReadOnly = () => false,
+  onBlocked = () => {},
+  isOverlayOpen = () => false,
+}) {
   const byKey = indexKeymap(bindings);
   /** @param {Event} e */
   const handler = (e) => {
@@ -420,6 +432,10 @@ export function installKeys({ target = document, bindings, actions, isReadOnly =
     const tag = event.target?.tagName?.toLowerCase();
     if ((name === "Space" || name === "Enter") && (tag === "button" || tag === "a")) return;
     const binding = name && byKey.get(name);
+    if (isOverlayOpen() && !(binding && OVERLAY_ACTIONS.has(binding.action))) {
+      if (name !== "Tab") event.preventDefault(); // the overlay's Close stays reachable
+      return;
+    }
     if (!binding) return;
     const action = actions[binding.action];
     if (!action) return;

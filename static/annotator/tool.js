@@ -191,6 +191,7 @@ async function main() {
     actions,
     isReadOnly: () => readOnly,
     onBlocked: () => showMessage("Read-only: this annotation can't be changed.", "warn"),
+    isOverlayOpen: () => help.isOpen(),
   });
 
   // --- autosave on screen, submit, heartbeat -----------------------------------------------

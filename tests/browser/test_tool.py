@@ -674,3 +674,22 @@ def test_k_adds_only_a_word_offered_near_the_segment(live_server, page, demo):
         (s.start, [w.index for w in s.keywords.all()]) for s in live_segments(assignment)
     )
     assert stored == [(2.0, [last["index"]]), (7.0, [])]
+
+
+def test_keys_behind_the_open_help_do_nothing_until_it_closes(live_server, page, demo):
+    log_in(page, live_server, demo)
+    open_tool(page, live_server)
+    overlay = page.locator("#help-overlay")
+    page.keyboard.press("?")
+    expect(overlay).to_be_visible()
+    before = current_time(page)
+    for key in ["Shift+ArrowRight", "a", "Shift+ArrowRight", "Shift+A", "Enter", "Space"]:
+        page.keyboard.press(key)
+    expect(overlay).to_be_visible()
+    assert current_time(page) == before
+    assert page.evaluate("window.gesturelab.audio.paused")
+    expect(segment_rows(page)).to_have_count(0)
+    page.keyboard.press("Escape")
+    expect(overlay).to_be_hidden()
+    mark_segment(page, 1)  # the same keys work once it is closed
+    expect(segment_rows(page)).to_have_count(1)
