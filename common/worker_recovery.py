@@ -275,14 +275,15 @@ def executions_recover(
 
 
 # What each app recovers, registered from its AppConfig.ready(): a function that recovers its
-# executions and a line describing one of them (so common imports no app).
-_RECOVERERS: list[tuple[Callable[..., list], Callable[[Any], str]]] = []
+# executions and a line describing one of them (so common imports no app). Keyed by the
+# recovery function: registering it again (ready() run twice) replaces its describer, since
+# each ready() makes a new lambda that no equality check would recognise.
+_RECOVERERS: dict[Callable[..., list], Callable[[Any], str]] = {}
 
 
 def recoverer_register(recover: Callable[..., list], describe: Callable[[Any], str]) -> None:
     """Register an app's recovery (called with stale_after=) and how to describe a row."""
-    if (recover, describe) not in _RECOVERERS:
-        _RECOVERERS.append((recover, describe))
+    _RECOVERERS[recover] = describe
 
 
 def executions_recover_all(*, stale_after: timedelta = STALE_AFTER) -> list[str]:
@@ -290,6 +291,6 @@ def executions_recover_all(*, stale_after: timedelta = STALE_AFTER) -> list[str]
     requeued or failed)."""
     return [
         describe(row)
-        for recover, describe in _RECOVERERS
+        for recover, describe in _RECOVERERS.items()
         for row in recover(stale_after=stale_after)
     ]
